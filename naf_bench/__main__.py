@@ -1,0 +1,5 @@
+import sys
+
+from naf_bench.cli import main
+
+sys.exit(main())

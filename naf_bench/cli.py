@@ -1,0 +1,105 @@
+"""The ``naf-bench`` command line. The only module that reads argv or exits.
+
+Defaults come from the dataclasses in :mod:`naf_bench.config`; any field can
+be overridden with ``--set section.field=value`` (``naf-bench config`` lists
+them). Bad input exits with status 2 and a message naming what is allowed.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from naf_bench.errors import NafBenchError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="naf-bench: one-shot dexterous grasp transfer (NAF, SparseDFF, DFF) as MuJoCo lift tests.",
+)
+
+SetOption = typer.Option(None, "--set", help="Override a config field: section.field=value (see `naf-bench config`).")
+
+
+def _config(overrides: Optional[List[str]]):
+    from naf_bench.config import BenchConfig, apply_overrides
+
+    return apply_overrides(BenchConfig(), overrides or [])
+
+
+def _echo_table(title: str, rows: list[tuple[str, str]]) -> None:
+    typer.echo(f"{title}:")
+    width = max((len(a) for a, _ in rows), default=0)
+    for name, doc in rows:
+        typer.echo(f"  {name.ljust(width)}  {doc}")
+
+
+@app.command("list")
+def list_cmd() -> None:
+    """List the registered tasks, methods and backbones."""
+    from naf_bench.sim.tasks import TASKS
+
+    _echo_table("tasks", [(n, TASKS.get(n).description) for n in TASKS])
+
+
+@app.command("config")
+def config_cmd(set_: Optional[List[str]] = SetOption) -> None:
+    """Print every config field with its value and meaning."""
+    from naf_bench.config import describe
+
+    for key, value, doc in describe(_config(set_)):
+        typer.echo(f"{key} = {value!r}  # {doc}")
+
+
+@app.command("render")
+def render_cmd(
+    task: str = typer.Option(..., "--task", help="Task name (see `naf-bench list`)."),
+    seed: int = typer.Option(0, "--seed", help="Scene seed (placement, depth noise, RANSAC)."),
+    out: Path = typer.Option(..., "--out", help="Output folder (created if missing)."),
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Settle a task's scene, render the four RGBD cameras and write images, the fused cloud and a preview."""
+    from naf_bench.io import ensure_writable_dir
+    from naf_bench.sim.tasks import TASKS
+
+    cfg = _config(set_)
+    task_obj = TASKS.get(task)  # validate everything before writing anything
+    out_dir = ensure_writable_dir(out)
+    from naf_bench.sim.export import write_observation
+    from naf_bench.sim.sensing import observe
+
+    obs = observe(task_obj, seed, cfg)
+    written = write_observation(obs, out_dir, title=f"{task} seed {seed}: {len(obs.cloud)} points")
+    typer.echo(f"{task} seed {seed}: {len(obs.fused)} fused points, {len(obs.cloud)} after segmentation and downsampling")
+    typer.echo(f"wrote {len(written)} files to {out_dir}")
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Entry point: run the CLI, turning bad input into a message and exit status 2."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        app(args=argv, standalone_mode=False)
+    except NafBenchError as exc:
+        typer.echo(f"naf-bench: error: {exc}", err=True)
+        return 2
+    except typer.Exit as exc:
+        return exc.exit_code
+    except typer.Abort:
+        typer.echo("naf-bench: aborted", err=True)
+        return 130
+    except Exception as exc:  # click usage errors
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            return 2
+        raise
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,199 @@
+"""One source of defaults: frozen dataclasses, one a stage.
+
+Every field carries a one-line docstring with its unit; ``naf-bench config``
+prints them and ``--set section.field=value`` overrides them on any command.
+Stages that own a config define it beside their code and it is gathered here
+into :class:`BenchConfig`.
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import inspect
+import math
+import textwrap
+import typing
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+from naf_bench.errors import NafBenchError
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """The tabletop world and its physics."""
+
+    table_size_m: float = 1.0
+    """Edge length of the square table top (m); the world origin is its centre, z up."""
+    table_thickness_m: float = 0.04
+    """Thickness of the table slab (m)."""
+    timestep_s: float = 0.002
+    """Physics timestep (s)."""
+    settle_time_s: float = 1.5
+    """Simulated time objects are left to fall and settle before sensing (s)."""
+    noslip_iterations: int = 5
+    """MuJoCo noslip solver iterations (stops slow slip under pinch grasps)."""
+    object_friction: float = 0.9
+    """Sliding friction of objects, table and box (dimensionless)."""
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Four RGBD cameras at the table corners, modelled on the Femto Bolt (NFOV unbinned)."""
+
+    width_px: int = 640
+    """Image width (pixels)."""
+    height_px: int = 576
+    """Image height (pixels)."""
+    hfov_deg: float = 75.0
+    """Horizontal field of view (degrees)."""
+    vfov_deg: float = 65.0
+    """Vertical field of view (degrees)."""
+    height_m: float = 1.0
+    """Height of each camera above the table top (m)."""
+    corner_offset_m: float = 0.5
+    """Distance of each camera from the table centre along x and along y (m): the corners."""
+    near_m: float = 0.05
+    """Near clipping plane (m)."""
+    max_depth_m: float = 3.0
+    """Depth beyond this is reported invalid (m)."""
+
+
+@dataclass(frozen=True)
+class DepthNoiseConfig:
+    """Depth-noise model: axial noise growing with depth, dropouts at depth edges, quantisation."""
+
+    enabled: bool = True
+    """Apply the noise model (false gives the renderer's exact depth)."""
+    sigma_base_m: float = 0.0008
+    """Axial noise standard deviation at the reference depth (m)."""
+    sigma_quadratic: float = 0.0012
+    """Growth of the noise standard deviation with (depth - 0.4 m)^2 (1/m)."""
+    edge_jump_m: float = 0.02
+    """A pixel whose depth differs from a neighbour's by more than this is invalid (m)."""
+    quantisation_m: float = 0.001
+    """Depth quantisation step (m); the Femto Bolt reports millimetres."""
+
+
+@dataclass(frozen=True)
+class CloudConfig:
+    """Fused point cloud: workspace crop, table-plane removal, downsampling."""
+
+    workspace_half_extent_m: float = 0.45
+    """Half edge of the square workspace crop around the table centre (m)."""
+    workspace_z_min_m: float = -0.03
+    """Lowest height kept by the crop (m)."""
+    workspace_z_max_m: float = 0.6
+    """Highest height kept by the crop (m)."""
+    ransac_threshold_m: float = 0.006
+    """Distance to the fitted table plane under which a point is table (m)."""
+    ransac_iterations: int = 200
+    """RANSAC plane hypotheses tried."""
+    voxel_size_m: float = 0.004
+    """Voxel edge for downsampling; 0 keeps every point (m)."""
+
+
+def _sub_configs() -> dict[str, type]:
+    return {
+        "world": WorldConfig,
+        "camera": CameraConfig,
+        "noise": DepthNoiseConfig,
+        "cloud": CloudConfig,
+    }
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """Every stage's settings."""
+
+    world: WorldConfig = field(default_factory=WorldConfig)
+    """The tabletop world and its physics."""
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    """The four RGBD cameras."""
+    noise: DepthNoiseConfig = field(default_factory=DepthNoiseConfig)
+    """The depth-noise model."""
+    cloud: CloudConfig = field(default_factory=CloudConfig)
+    """Point-cloud processing."""
+
+
+@lru_cache(maxsize=None)
+def field_docs(cls: type) -> dict[str, str]:
+    """The attribute docstrings of a dataclass, by field name."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, nxt in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            if isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str):
+                docs[node.target.id] = nxt.value.value.strip()
+    return docs
+
+
+def describe(cfg: object, prefix: str = "") -> list[tuple[str, object, str]]:
+    """Flatten a config into (dotted key, value, docstring) rows."""
+    rows: list[tuple[str, object, str]] = []
+    docs = field_docs(type(cfg))
+    for f in dataclasses.fields(cfg):  # type: ignore[arg-type]
+        value = getattr(cfg, f.name)
+        key = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(value):
+            rows.extend(describe(value, key + "."))
+        else:
+            rows.append((key, value, docs.get(f.name, "")))
+    return rows
+
+
+def _coerce(text: str, kind: object, key: str) -> object:
+    if kind in (bool, "bool"):
+        low = text.strip().lower()
+        if low in ("1", "true", "yes", "on"):
+            return True
+        if low in ("0", "false", "no", "off"):
+            return False
+        raise NafBenchError(f"--set {key}: {text!r} is not a boolean (use true or false)")
+    try:
+        if kind in (int, "int"):
+            return int(text)
+        if kind in (float, "float"):
+            value = float(text)
+            if not math.isfinite(value):
+                raise ValueError
+            return value
+    except ValueError:
+        raise NafBenchError(f"--set {key}: {text!r} is not a valid {getattr(kind, '__name__', kind)}") from None
+    if kind in (str, "str"):
+        return text
+    raise NafBenchError(f"--set {key}: fields of type {kind} cannot be set from the command line")
+
+
+def apply_overrides(cfg, overrides: typing.Iterable[str]):
+    """Return a copy of ``cfg`` with ``section.field=value`` overrides applied.
+
+    Unknown keys and unparsable values raise :class:`NafBenchError` naming the
+    valid keys.
+    """
+    for item in overrides:
+        if "=" not in item:
+            raise NafBenchError(f"--set expects section.field=value, got {item!r}")
+        key, text = item.split("=", 1)
+        cfg = _replace_path(cfg, key.strip().split("."), text, key.strip())
+    return cfg
+
+
+def _replace_path(obj, path: list[str], text: str, key: str):
+    names = {f.name: f for f in dataclasses.fields(obj)}
+    if path[0] not in names:
+        valid = ", ".join(k for k, _, _ in describe(obj))
+        raise NafBenchError(f"unknown config key {key!r}; valid keys: {valid}")
+    current = getattr(obj, path[0])
+    if len(path) == 1:
+        if dataclasses.is_dataclass(current):
+            raise NafBenchError(f"config key {key!r} is a section; set one of its fields")
+        hints = typing.get_type_hints(type(obj))
+        new = _coerce(text, hints[path[0]], key)
+    else:
+        if not dataclasses.is_dataclass(current):
+            raise NafBenchError(f"unknown config key {key!r}")
+        new = _replace_path(current, path[1:], text, key)
+    return dataclasses.replace(obj, **{path[0]: new})

@@ -1,0 +1,1 @@
+"""Objects: procedural meshes with semantic part labels and convex collision pieces."""

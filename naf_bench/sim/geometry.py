@@ -1,0 +1,50 @@
+"""Small rigid-transform helpers. Quaternions are w, x, y, z as in MuJoCo."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_to_mat(quat_wxyz) -> np.ndarray:
+    """Rotation matrix (3x3) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = np.asarray(quat_wxyz, dtype=np.float64) / np.linalg.norm(quat_wxyz)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def mat_to_quat(mat) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) with w >= 0 of a rotation matrix."""
+    import mujoco
+
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.asarray(mat, dtype=np.float64).reshape(9))
+    return quat if quat[0] >= 0 else -quat
+
+
+def random_quat(rng: np.random.Generator) -> np.ndarray:
+    """A quaternion uniformly distributed on SO(3) (Shoemake's method)."""
+    u1, u2, u3 = rng.random(3)
+    q = np.array(
+        [
+            np.sqrt(u1) * np.cos(2 * np.pi * u3),
+            np.sqrt(1 - u1) * np.sin(2 * np.pi * u2),
+            np.sqrt(1 - u1) * np.cos(2 * np.pi * u2),
+            np.sqrt(u1) * np.sin(2 * np.pi * u3),
+        ]
+    )
+    return q if q[0] >= 0 else -q
+
+
+def yaw_quat(yaw_rad: float) -> np.ndarray:
+    """Quaternion (w, x, y, z) of a rotation by ``yaw_rad`` about world z."""
+    return np.array([np.cos(yaw_rad / 2), 0.0, 0.0, np.sin(yaw_rad / 2)])
+
+
+def transform_points(points: np.ndarray, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """Apply x -> R x + t to an (N, 3) array."""
+    return points @ rotation.T + translation

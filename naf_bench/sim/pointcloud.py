@@ -1,0 +1,188 @@
+"""World-frame point clouds from RGBD views: back-projection, fusion, crop, table removal, downsampling.
+
+Every point keeps where it came from (view id and pixel) and what it sees
+(colour, object id, part id), so later stages can gather per-pixel features
+and score grasps by part.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from naf_bench.config import CloudConfig
+from naf_bench.sim.cameras import RGBDView
+
+
+PLY_DTYPE = np.dtype(
+    [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
+     ("view", "<i2"), ("object", "<i4"), ("part", "<i2")]
+)
+"""Vertex record of the PLY files naf-bench writes."""
+
+
+@dataclass(frozen=True)
+class PointCloud:
+    """N points in the world frame (m) with per-point attributes."""
+
+    points: np.ndarray
+    """(N, 3) float32 world coordinates (m)."""
+    colors: np.ndarray
+    """(N, 3) uint8 RGB."""
+    view_ids: np.ndarray
+    """(N,) int16 index of the camera the point was seen by."""
+    pixels: np.ndarray
+    """(N, 2) int32 (row, column) of the point in its view."""
+    object_ids: np.ndarray
+    """(N,) int32 object id (0 table, i >= 1 scene object i, -1 other)."""
+    part_ids: np.ndarray
+    """(N,) int16 part id in the shared vocabulary."""
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    def select(self, mask_or_index: np.ndarray) -> "PointCloud":
+        """The sub-cloud of a boolean mask or an index array."""
+        return PointCloud(**{f.name: getattr(self, f.name)[mask_or_index] for f in fields(self)})
+
+    @staticmethod
+    def concatenate(clouds: list["PointCloud"]) -> "PointCloud":
+        return PointCloud(**{f.name: np.concatenate([getattr(c, f.name) for c in clouds]) for f in fields(PointCloud)})
+
+
+def back_project_view(view: RGBDView, view_id: int) -> PointCloud:
+    """All valid pixels of one view as a world-frame cloud."""
+    rows, cols = np.nonzero(view.depth > 0)
+    depth = view.depth[rows, cols].astype(np.float64)
+    uv = np.stack([cols, rows], axis=1).astype(np.float64)
+    points = view.camera.back_project(uv, depth).astype(np.float32)
+    return PointCloud(
+        points=points,
+        colors=view.rgb[rows, cols].astype(np.uint8),
+        view_ids=np.full(rows.shape, view_id, dtype=np.int16),
+        pixels=np.stack([rows, cols], axis=1).astype(np.int32),
+        object_ids=view.object_id[rows, cols].astype(np.int32),
+        part_ids=view.part_id[rows, cols].astype(np.int16),
+    )
+
+
+def fuse_views(views: list[RGBDView]) -> PointCloud:
+    """Back-project every view and concatenate them, keeping each point's view id."""
+    return PointCloud.concatenate([back_project_view(v, i) for i, v in enumerate(views)])
+
+
+def crop_workspace(cloud: PointCloud, cfg: CloudConfig) -> PointCloud:
+    """Keep the points inside the workspace box above the table (the paper's physical constraints)."""
+    p = cloud.points
+    h = cfg.workspace_half_extent_m
+    keep = (np.abs(p[:, 0]) <= h) & (np.abs(p[:, 1]) <= h) & (p[:, 2] >= cfg.workspace_z_min_m) & (p[:, 2] <= cfg.workspace_z_max_m)
+    return cloud.select(keep)
+
+
+def fit_plane_ransac(points: np.ndarray, threshold_m: float, iterations: int, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """RANSAC plane n . x + d = 0 (unit n, pointing up) with the most inliers, refined by least squares."""
+    if len(points) < 3:
+        raise ValueError("RANSAC needs at least 3 points")
+    pts = points.astype(np.float64)
+    sample_pool = pts if len(pts) <= 20000 else pts[rng.choice(len(pts), 20000, replace=False)]
+    best_count, best = -1, None
+    for _ in range(iterations):
+        a, b, c = sample_pool[rng.choice(len(sample_pool), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        norm = np.linalg.norm(n)
+        if norm < 1e-9:
+            continue
+        n /= norm
+        d = -n @ a
+        count = int(np.count_nonzero(np.abs(sample_pool @ n + d) < threshold_m))
+        if count > best_count:
+            best_count, best = count, (n, d)
+    if best is None:
+        raise ValueError("RANSAC found no plane (degenerate points)")
+    n, d = best
+    inliers = pts[np.abs(pts @ n + d) < threshold_m]
+    centroid = inliers.mean(axis=0)
+    _, _, vt = np.linalg.svd(inliers - centroid, full_matrices=False)
+    n = vt[-1]
+    if n[2] < 0:
+        n = -n
+    return n, float(-n @ centroid)
+
+
+def remove_table_plane(cloud: PointCloud, cfg: CloudConfig, rng: np.random.Generator) -> PointCloud:
+    """Drop the dominant plane (the table top) and everything below it."""
+    n, d = fit_plane_ransac(cloud.points, cfg.ransac_threshold_m, cfg.ransac_iterations, rng)
+    signed = cloud.points.astype(np.float64) @ n + d
+    return cloud.select(signed >= cfg.ransac_threshold_m)
+
+
+def voxel_downsample(cloud: PointCloud, voxel_m: float) -> PointCloud:
+    """Keep one point a voxel: the one closest to the voxel's centroid (attributes stay consistent)."""
+    if voxel_m <= 0 or len(cloud) == 0:
+        return cloud
+    keys = np.floor(cloud.points / voxel_m).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    sums = np.zeros((counts.shape[0], 3))
+    np.add.at(sums, inverse, cloud.points)
+    centroids = sums / counts[:, None]
+    dist = np.linalg.norm(cloud.points - centroids[inverse], axis=1)
+    order = np.lexsort((dist, inverse))  # by voxel, then by distance to its centroid
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = inverse[order][1:] != inverse[order][:-1]
+    return cloud.select(np.sort(order[first]))
+
+
+def segment_scene(cloud: PointCloud, mode: str, cfg: CloudConfig, rng: np.random.Generator, target_object_id: int | None = None) -> PointCloud:
+    """Cut the scene's objects from the fused cloud.
+
+    ``"simulator"``: the renderer's segmentation keeps the target object only
+    (stands in for SAM in single-object scenes). ``"ransac"``: workspace crop
+    and RANSAC table-plane removal, as in the paper's multi-object scenes.
+    """
+    if mode == "simulator":
+        if target_object_id is None:
+            raise ValueError("simulator segmentation needs the target object id")
+        return cloud.select(cloud.object_ids == target_object_id)
+    if mode == "ransac":
+        return remove_table_plane(crop_workspace(cloud, cfg), cfg, rng)
+    raise ValueError(f"unknown segmentation mode {mode!r}; valid: simulator, ransac")
+
+
+def write_ply(path, cloud: PointCloud) -> None:
+    """Binary little-endian PLY with position, colour, view, object and part ids."""
+    n = len(cloud)
+    rec = np.empty(n, dtype=PLY_DTYPE)
+    rec["x"], rec["y"], rec["z"] = cloud.points.T
+    rec["red"], rec["green"], rec["blue"] = cloud.colors.T
+    rec["view"], rec["object"], rec["part"] = cloud.view_ids, cloud.object_ids, cloud.part_ids
+    header = (
+        "ply\nformat binary_little_endian 1.0\n"
+        "comment naf-bench fused cloud, world frame (z up, table-top centre), metres\n"
+        f"element vertex {n}\n"
+        "property float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        "property short view\nproperty int object\nproperty short part\nend_header\n"
+    )
+    with open(path, "wb") as fh:
+        fh.write(header.encode("ascii"))
+        fh.write(rec.tobytes())
+
+
+def read_ply(path) -> PointCloud:
+    """Read a PLY written by :func:`write_ply`."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    header = data[:end].decode("ascii")
+    n = int(next(line.split()[2] for line in header.splitlines() if line.startswith("element vertex")))
+    rec = np.frombuffer(data[end:], dtype=PLY_DTYPE, count=n)
+    return PointCloud(
+        points=np.stack([rec["x"], rec["y"], rec["z"]], axis=1),
+        colors=np.stack([rec["red"], rec["green"], rec["blue"]], axis=1),
+        view_ids=rec["view"].astype(np.int16),
+        pixels=np.zeros((n, 2), dtype=np.int32),
+        object_ids=rec["object"].astype(np.int32),
+        part_ids=rec["part"].astype(np.int16),
+    )
