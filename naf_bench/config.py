@@ -92,6 +92,10 @@ class CloudConfig:
     """RANSAC plane hypotheses tried."""
     voxel_size_m: float = 0.004
     """Voxel edge for downsampling; 0 keeps every point (m)."""
+    outlier_radius_m: float = 0.012
+    """Radius of the isolated-point filter run after downsampling (m)."""
+    outlier_min_neighbours: int = 4
+    """Points with fewer neighbours than this within the radius are dropped (noise, stray table pixels)."""
 
 
 def _sub_configs() -> dict[str, type]:

@@ -134,6 +134,17 @@ def voxel_downsample(cloud: PointCloud, voxel_m: float) -> PointCloud:
     return cloud.select(np.sort(order[first]))
 
 
+def remove_isolated_points(cloud: PointCloud, radius_m: float, min_neighbours: int) -> PointCloud:
+    """Drop points with fewer than ``min_neighbours`` other points within ``radius_m`` (flying pixels)."""
+    if min_neighbours <= 0 or len(cloud) == 0:
+        return cloud
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(cloud.points)
+    counts = tree.query_ball_point(cloud.points, radius_m, return_length=True) - 1
+    return cloud.select(counts >= min_neighbours)
+
+
 def segment_scene(cloud: PointCloud, mode: str, cfg: CloudConfig, rng: np.random.Generator, target_object_id: int | None = None) -> PointCloud:
     """Cut the scene's objects from the fused cloud.
 

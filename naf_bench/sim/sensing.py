@@ -8,7 +8,7 @@ import numpy as np
 
 from naf_bench.config import BenchConfig
 from naf_bench.sim.cameras import Cameras, RGBDView
-from naf_bench.sim.pointcloud import PointCloud, fuse_views, segment_scene, voxel_downsample
+from naf_bench.sim.pointcloud import PointCloud, fuse_views, remove_isolated_points, segment_scene, voxel_downsample
 from naf_bench.sim.tasks import Task
 from naf_bench.sim.world import World, build_world
 
@@ -22,7 +22,7 @@ class Observation:
     fused: PointCloud
     """All valid pixels of all four views, world frame, before cropping."""
     cloud: PointCloud
-    """The segmented, downsampled object cloud the methods work on."""
+    """The segmented, downsampled, outlier-filtered object cloud the methods work on."""
 
 
 def seed_streams(seed: int, n: int) -> list[np.random.Generator]:
@@ -42,4 +42,5 @@ def observe(task: Task, seed: int, cfg: BenchConfig) -> Observation:
     target_id = scene.object_index(scene.target) if scene.target else None
     cloud = segment_scene(fused, scene.segmentation, cfg.cloud, ransac_rng, target_id)
     cloud = voxel_downsample(cloud, cfg.cloud.voxel_size_m)
+    cloud = remove_isolated_points(cloud, cfg.cloud.outlier_radius_m, cfg.cloud.outlier_min_neighbours)
     return Observation(world, views, fused, cloud)
