@@ -1,0 +1,1 @@
+"""Evaluation: trials, metrics, result tables and figures."""
