@@ -78,6 +78,18 @@ def render_cmd(
     typer.echo(f"wrote {len(written)} files to {out_dir}")
 
 
+@app.command("robot-figures")
+def robot_figures_cmd(
+    out: Path = typer.Option(Path("results/figures"), "--out", help="Output folder (created if missing)."),
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Draw the UR10e + Shadow Hand at the table (robot.png) and the hand's query points (hand_query_points.png)."""
+    from naf_bench.sim.robot_figures import write_robot_figures
+
+    for path in write_robot_figures(_config(set_), out):
+        typer.echo(f"wrote {path}")
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point: run the CLI, turning bad input into a message and exit status 2."""
     os.environ.setdefault("MUJOCO_GL", "egl")

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 from naf_bench.errors import NafBenchError
+from naf_bench.hand.config import HandConfig
+from naf_bench.sim.robot_config import RobotConfig
 
 
 @dataclass(frozen=True)
@@ -104,6 +106,8 @@ def _sub_configs() -> dict[str, type]:
         "camera": CameraConfig,
         "noise": DepthNoiseConfig,
         "cloud": CloudConfig,
+        "robot": RobotConfig,
+        "hand": HandConfig,
     }
 
 
@@ -119,6 +123,10 @@ class BenchConfig:
     """The depth-noise model."""
     cloud: CloudConfig = field(default_factory=CloudConfig)
     """Point-cloud processing."""
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    """The UR10e + Shadow Hand: placement, gains, wrist lock, arm IK."""
+    hand: HandConfig = field(default_factory=HandConfig)
+    """The torch hand model: query points, self-penetration keypoints, pose energy."""
 
 
 @lru_cache(maxsize=None)

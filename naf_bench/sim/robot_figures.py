@@ -1,0 +1,119 @@
+"""Pictures of the robot: the UR10e + Shadow Hand at the table, and the hand's 500 query points.
+
+``naf-bench robot-figures`` writes both to ``results/figures/``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from naf_bench.config import BenchConfig
+from naf_bench.hand.constants import FINGER_LINKS
+from naf_bench.io import atomic_write_bytes, ensure_writable_dir
+from naf_bench.sim.arm_ik import ArmIK
+from naf_bench.sim.robot import RobotIndex, render_free_camera, robot_attacher
+from naf_bench.sim.tasks import PrimitivesTask
+from naf_bench.sim.world import build_world
+from naf_bench.viz import _figure, figure_png_bytes
+
+PALM_DOWN_FINGERS_X = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+"""Palm rotation with the palm facing down (-z) and the fingers along +x."""
+
+
+def robot_figure_png(cfg: BenchConfig) -> bytes:
+    """The robot over the primitives scene, palm down 15 cm above the table centre (IK), from two free cameras."""
+    scene = PrimitivesTask(name="primitives", description="").sample_scene(np.random.default_rng(0))
+    world = build_world(scene, cfg.world, cfg.camera, robot_attacher(cfg.robot))
+    world.settle(0.5)
+    target = np.array([0.0, 0.0, 0.15])
+    result = ArmIK(world.model, cfg.robot).solve(target, PALM_DOWN_FINGERS_X)
+    if not result.ok:
+        raise RuntimeError(f"the picture's pose is unreachable: {result.reason}")
+    index = RobotIndex.from_model(world.model)
+    fingers = np.zeros(22)
+    index.set_joints(world.data, result.arm_qpos, fingers)
+    mujoco.mj_forward(world.model, world.data)
+    views = [
+        ("oblique, from +x +y", dict(lookat=(-0.3, 0.0, 0.25), distance_m=2.6, azimuth_deg=-120.0, elevation_deg=-20.0)),
+        ("side, from -y (base at left)", dict(lookat=(-0.3, 0.0, 0.25), distance_m=2.4, azimuth_deg=90.0, elevation_deg=-8.0)),
+    ]
+    plt = _figure()
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.2), dpi=100)
+    for ax, (title, view) in zip(axes, views):
+        ax.imshow(render_free_camera(world.model, world.data, width_px=800, height_px=620, **view))
+        ax.set_title(title, fontsize=10)
+        ax.axis("off")
+    fig.suptitle(
+        f"UR10e + Shadow Hand, base at ({cfg.robot.base_x_m:.2f}, {cfg.robot.base_y_m:.2f}, {cfg.robot.base_z_m:.2f}) m; "
+        f"palm 15 cm above the table centre by IK (error {result.position_error_m * 1000:.3f} mm)",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    return figure_png_bytes(fig)
+
+
+def query_points_figure_png(cfg: BenchConfig) -> bytes:
+    """The hand's query points in the canonical pose, coloured by link, from three sides (palm frame)."""
+    import torch
+
+    from naf_bench.hand.model import HandModel
+
+    hand = HandModel(cfg.hand, (cfg.robot.wrist_lock_wrj1_rad, cfg.robot.wrist_lock_wrj0_rad), dtype=torch.float64)
+    state = hand.forward(hand.pack(torch.zeros(1, 3), torch.eye(3)[None], torch.zeros(1, 22)))
+    points = hand.query_points(state)[0].numpy()
+    link = hand.query_link.numpy()
+    names = hand.geometry.link_names
+    plt = _figure()
+    # one hue a finger, darker towards the tip; the palm grey
+    hues = {"ff": "Reds", "mf": "Oranges", "rf": "Greens", "lf": "Blues", "th": "Purples"}
+    colour = {0: (0.45, 0.45, 0.45, 1.0)}
+    for finger, links in FINGER_LINKS.items():
+        shades = plt.get_cmap(hues[finger])(np.linspace(0.35, 0.95, len(links)))
+        for name, shade in zip(links, shades):
+            colour[names.index(name)] = tuple(shade)
+    used = sorted(set(link.tolist()))
+    fig = plt.figure(figsize=(14, 5.6), dpi=100)
+    ax3d = fig.add_subplot(1, 3, 1, projection="3d")
+    for li in used:
+        sel = link == li
+        ax3d.scatter(points[sel, 0], points[sel, 1], points[sel, 2], s=6, color=colour[li], depthshade=False, label=f"{names[li].split(':')[1]} ({sel.sum()})")
+    ax3d.view_init(elev=20, azim=-60)
+    ax3d.set_box_aspect(np.ptp(points, axis=0) + 1e-3)
+    ax3d.set_title("oblique", fontsize=9)
+    ax3d.set_xlabel("x (m)", fontsize=8)
+    ax3d.set_ylabel("y (m)", fontsize=8)
+    ax3d.set_zlabel("z (m)", fontsize=8)
+    ax3d.tick_params(labelsize=6)
+    for k, (a, b, title) in enumerate([(0, 2, "palm side, from -y (thumb +x on the right)"), (1, 2, "from the thumb side (+x): the palm faces -y, left")]):
+        ax = fig.add_subplot(1, 3, k + 2)
+        for li in used:
+            sel = link == li
+            ax.scatter(points[sel, a], points[sel, b], s=6, color=colour[li])
+        ax.set_aspect("equal")
+        ax.set_xlabel(("x", "y")[k] + " (m)")
+        ax.set_ylabel("z (m), along the fingers")
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+    handles, labels = ax3d.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", fontsize=7, markerscale=2, title="link (points)")
+    fig.suptitle(
+        f"{len(points)} hand query points in the canonical pose (palm frame), area-proportional, "
+        f"distal x{cfg.hand.distal_weight:g}, middle x{cfg.hand.middle_weight:g} (seed {cfg.hand.query_point_seed})",
+        fontsize=10,
+    )
+    fig.subplots_adjust(left=0.02, right=0.86, top=0.88, bottom=0.08, wspace=0.25)
+    return figure_png_bytes(fig)
+
+
+def write_robot_figures(cfg: BenchConfig, out_dir: str | Path) -> list[Path]:
+    """Write ``robot.png`` and ``hand_query_points.png`` into ``out_dir``."""
+    out = ensure_writable_dir(out_dir)
+    written = []
+    for name, make in (("robot.png", robot_figure_png), ("hand_query_points.png", query_points_figure_png)):
+        path = out / name
+        atomic_write_bytes(path, make(cfg))
+        written.append(path)
+    return written
