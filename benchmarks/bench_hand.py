@@ -12,7 +12,9 @@ run slower with two). Two clouds:
   each palm, so every point is near every hand's primitives.
 
 Timed per evaluation: FK -> 500 query points, E_pen, E_spen, E_pose, their sum
-and the backward pass to the 31 parameters of each hand.
+and the backward pass to the 31 parameters of each hand. Wall-clock stages
+and the process CPU time of the whole evaluation are both reported: on the
+shared machine wall time grows with the other users' load, CPU time much less.
 
     python benchmarks/bench_hand.py [--repeats 30]
 """
@@ -58,10 +60,13 @@ def engulfed_case(hand: HandModel, rng: np.random.Generator) -> tuple[torch.Tens
 
 
 def time_case(hand: HandModel, cloud: torch.Tensor, params: torch.Tensor, repeats: int) -> dict[str, float]:
+    """Median wall-clock ms of each stage, the total's median process CPU ms, and how many hands penetrate."""
     params = params.clone().requires_grad_(True)
     stages: dict[str, list[float]] = {"FK + query points": [], "E_pen": [], "E_spen + E_pose": [], "backward": []}
+    cpu: list[float] = []
     inside = 0
     for k in range(repeats + 3):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         state = hand.forward(params)
         points = hand.query_points(state)
@@ -69,16 +74,20 @@ def time_case(hand: HandModel, cloud: torch.Tensor, params: torch.Tensor, repeat
         e_pen = penetration_energy(hand, state, cloud)
         t2 = time.perf_counter()
         e_spen, e_pose = self_penetration_energy(hand, state), pose_energy(hand, state)
+        # the query points take part too: the optimiser's feature energy is computed at them
         total = (0.1 * e_pen + 0.01 * e_spen + 0.01 * e_pose).sum() + points.sum() * 0.0
         t3 = time.perf_counter()
         total.backward()
         t4 = time.perf_counter()
+        c1 = time.process_time()
         params.grad = None
         if k >= 3:  # warm-up
             for key, dt in zip(stages, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
                 stages[key].append(dt)
+            cpu.append(c1 - c0)
         inside = int((e_pen > 0).sum())
     medians = {key: 1000 * float(np.median(v)) for key, v in stages.items()}
+    medians["cpu"] = 1000 * float(np.median(cpu))
     medians["hands penetrating"] = inside
     return medians
 
@@ -95,19 +104,21 @@ def main() -> None:
     for name, make in (("object", object_case), ("engulfed", engulfed_case)):
         cloud, params = make(hand, rng)
         results[name] = time_case(hand, cloud, params, args.repeats)
+    stage_keys = ("FK + query points", "E_pen", "E_spen + E_pose", "backward")
     for name, res in results.items():
-        total = sum(v for k, v in res.items() if k != "hands penetrating")
-        parts = ", ".join(f"{k} {v:.2f} ms" for k, v in res.items() if k != "hands penetrating")
-        print(f"{name:9s} total {total:6.2f} ms  ({parts}; {res['hands penetrating']}/10 hands penetrating)")
+        total = sum(res[k] for k in stage_keys)
+        parts = ", ".join(f"{k} {res[k]:.2f}" for k in stage_keys)
+        print(f"{name:9s} wall {total:6.2f} ms ({parts}), process CPU {res['cpu']:6.2f} ms; {res['hands penetrating']}/10 hands penetrating")
 
     plt = _figure()
     fig, ax = plt.subplots(figsize=(7, 3.2), dpi=100)
     names = list(results)
     left = np.zeros(len(names))
-    for key in ("FK + query points", "E_pen", "E_spen + E_pose", "backward"):
+    for key in stage_keys:
         widths = np.array([results[n][key] for n in names])
         ax.barh(names, widths, left=left, label=key)
         left += widths
+    ax.scatter([results[n]["cpu"] for n in names], names, color="k", marker="|", s=400, zorder=3, label="process CPU time")
     ax.axvline(30.0, color="k", linestyle="--", linewidth=1, label="target 30 ms")
     ax.set_xlabel("ms per evaluation (median), 10 hands x 500 query points, 4,000-point cloud, 1 thread")
     ax.legend(fontsize=7, loc="lower right")

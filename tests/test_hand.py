@@ -171,7 +171,10 @@ def test_bad_parameters_are_refused(hand32):
 
 
 def test_query_points_are_deterministic_and_seed_dependent(hand32):
-    again = HandModel()
+    from naf_bench.config import BenchConfig
+    from naf_bench.hand.model import hand_model_for
+
+    again = hand_model_for(BenchConfig())
     assert torch.equal(again.query_local, hand32.query_local) and torch.equal(again.query_link, hand32.query_link)
     other = HandModel(rng=np.random.default_rng(1))
     assert not torch.equal(other.query_local, hand32.query_local)

@@ -58,11 +58,11 @@ def _world_primitives(hand: HandModel, state: HandState) -> _WorldPrimitives:
         n = len(link)
         if n == 0:
             continue
-        rot = state.link_rot[:, link]  # (B, n, 3, 3)
-        pos = state.link_pos[:, link]
+        rot = state.link_rot.index_select(1, link)  # (B, n, 3, 3)
+        pos = state.link_pos.index_select(1, link)
 
         def to_world(local):
-            return (rot @ local[None, ..., None])[..., 0] + pos
+            return (rot * local[None, :, None, :]).sum(-1) + pos
 
         if kind == "capsule":
             a, b = to_world(pr["capsule_a"]), to_world(pr["capsule_b"])
@@ -70,11 +70,11 @@ def _world_primitives(hand: HandModel, state: HandState) -> _WorldPrimitives:
             centres.append((a + b) / 2)
             bounds.append(torch.linalg.vector_norm(pr["capsule_b"] - pr["capsule_a"], dim=-1) / 2 + pr["capsule_radius"])
         elif kind == "box":
-            frames["box_rot"], frames["box_centre"] = rot @ pr["box_rot"][None], to_world(pr["box_centre"])
+            frames["box_rot"], frames["box_centre"] = torch.einsum("bnij,njk->bnik", rot, pr["box_rot"]), to_world(pr["box_centre"])
             centres.append(frames["box_centre"])
             bounds.append(torch.linalg.vector_norm(pr["box_half"], dim=-1))
         elif kind == "cylinder":
-            frames["cylinder_axis"], frames["cylinder_centre"] = (rot @ pr["cylinder_rot"][None])[..., 2], to_world(pr["cylinder_centre"])
+            frames["cylinder_axis"], frames["cylinder_centre"] = (rot * pr["cylinder_rot"][None, :, None, :, 2]).sum(-1), to_world(pr["cylinder_centre"])
             centres.append(frames["cylinder_centre"])
             bounds.append(torch.sqrt(pr["cylinder_radius"] ** 2 + pr["cylinder_half_height"] ** 2))
         else:
@@ -89,25 +89,33 @@ def _world_primitives(hand: HandModel, state: HandState) -> _WorldPrimitives:
 def _triplet_sdf(hand: HandModel, wp: _WorldPrimitives, kind: str, x: torch.Tensor, b: torch.Tensor, slot: torch.Tensor) -> torch.Tensor:
     """Signed distance of points ``x`` (K, 3) to primitive ``slot`` of kind ``kind`` on hand ``b`` (K,)."""
     pr, f = hand.prims, wp.frames
+    n_kind = len(pr[f"{kind}_link"])
+    flat = b * n_kind + slot
+
+    def pick(name):  # frame rows of (hand, primitive) pairs; index_select's backward is a cheap index_add
+        t = f[name]
+        return t.reshape(-1, *t.shape[2:]).index_select(0, flat)
+
     if kind == "capsule":
-        a, u = f["capsule_a"][b, slot], f["capsule_b"][b, slot] - f["capsule_a"][b, slot]
+        a = pick("capsule_a")
+        u = pick("capsule_b") - a
         t = (((x - a) * u).sum(-1) / (u * u).sum(-1).clamp_min(_EPS)).clamp(0.0, 1.0)
         d = x - a - t[:, None] * u
         return torch.sqrt((d * d).sum(-1) + _EPS) - pr["capsule_radius"][slot]
     if kind == "box":
-        local = ((x - f["box_centre"][b, slot])[:, :, None] * f["box_rot"][b, slot]).sum(-2)
+        local = ((x - pick("box_centre"))[:, :, None] * pick("box_rot")).sum(-2)
         q = local.abs() - pr["box_half"][slot]
         outside = torch.sqrt((q.clamp_min(0.0) ** 2).sum(-1) + _EPS) - math.sqrt(_EPS)
         return outside + q.amax(-1).clamp_max(0.0)
     if kind == "cylinder":
-        rel = x - f["cylinder_centre"][b, slot]
-        axial = (rel * f["cylinder_axis"][b, slot]).sum(-1)
+        rel = x - pick("cylinder_centre")
+        axial = (rel * pick("cylinder_axis")).sum(-1)
         radial = torch.sqrt(((rel * rel).sum(-1) - axial * axial).clamp_min(0.0) + _EPS)
         d_r = radial - pr["cylinder_radius"][slot]
         d_a = axial.abs() - pr["cylinder_half_height"][slot]
         outside = torch.sqrt(d_r.clamp_min(0.0) ** 2 + d_a.clamp_min(0.0) ** 2 + _EPS) - math.sqrt(_EPS)
         return outside + torch.maximum(d_r, d_a).clamp_max(0.0)
-    rel = x - f["sphere_centre"][b, slot]
+    rel = x - pick("sphere_centre")
     return torch.sqrt((rel * rel).sum(-1) + _EPS) - pr["sphere_radius"][slot]
 
 
@@ -126,29 +134,35 @@ def _union_sdf(hand: HandModel, state: HandState, points: torch.Tensor, cull: bo
     shared = points.ndim == 2  # one cloud for every hand: index it without copying it B times
     batch, n = state.link_pos.shape[0], points.shape[-2]
     wp = _world_primitives(hand, state)
-    out = points.new_full((batch * n,), math.inf)
     if cull:
         with torch.no_grad():
-            # |x - c|^2 - r^2 for every (point, primitive) as one matmul of augmented vectors
-            # [x, |x|^2, 1] . [-2c, 1, |c|^2 - r^2]; r gets 1 mm of slack against rounding
+            # |x - c|^2 - r^2 for every (primitive, hand, point) as one matmul of augmented vectors
+            # [-2c, 1, |c|^2 - r^2] . [x, |x|^2, 1]; r gets 1 mm of slack against rounding
             bound = wp.bound + 1e-3
             x_aug = torch.cat([points, (points * points).sum(-1, keepdim=True), torch.ones_like(points[..., :1])], dim=-1)
             c = wp.centre
             c_aug = torch.cat([-2 * c, torch.ones_like(c[..., :1]), ((c * c).sum(-1) - bound * bound)[..., None]], dim=-1)
-            b, i, p = (torch.matmul(x_aug, c_aug.transpose(1, 2)) < 0).nonzero(as_tuple=True)  # pairs worth evaluating
+            near = torch.matmul(c_aug, x_aug.transpose(-1, -2)) < 0  # (B, P, N)
+            # primitive-major order: the pairs of each kind (contiguous in P) come out as one run
+            p, b, i = near.transpose(0, 1).nonzero(as_tuple=True)
     else:
-        b, i, p = (g.reshape(-1) for g in torch.meshgrid(torch.arange(batch), torch.arange(n), torch.arange(len(wp.bound)), indexing="ij"))
+        ranges = (torch.arange(m, device=points.device) for m in (len(wp.bound), batch, n))
+        p, b, i = (g.reshape(-1) for g in torch.meshgrid(*ranges, indexing="ij"))
     flat_points = points if shared else points.reshape(batch * n, 3)
-    kind_of = wp.kind[p]
+    kind_starts = torch.searchsorted(p, torch.searchsorted(wp.kind, torch.arange(len(_KINDS) + 1, device=p.device)))
+    sdfs, targets = [], []
     for k, kind in enumerate(_KINDS):
-        sel = (kind_of == k).nonzero().squeeze(1)
-        if len(sel) == 0:
+        lo, hi = int(kind_starts[k]), int(kind_starts[k + 1])
+        if hi == lo:
             continue
-        bk, ik = b[sel], i[sel]
+        bk, ik = b[lo:hi], i[lo:hi]
         target = bk * n + ik
         x = flat_points.index_select(0, ik if shared else target)
-        sdf = _triplet_sdf(hand, wp, kind, x, bk, wp.slot[p[sel]])
-        out = out.scatter_reduce(0, target, sdf, reduce="amin", include_self=True)
+        sdfs.append(_triplet_sdf(hand, wp, kind, x, bk, wp.slot[p[lo:hi]]))
+        targets.append(target)
+    out = points.new_full((batch * n,), math.inf)
+    if sdfs:
+        out = out.scatter_reduce(0, torch.cat(targets), torch.cat(sdfs), reduce="amin", include_self=True)
     return out.reshape(batch, n)
 
 
@@ -176,7 +190,7 @@ def penetration_energy(hand: HandModel, state: HandState, points: torch.Tensor) 
 
 def self_penetration_energy(hand: HandModel, state: HandState) -> torch.Tensor:
     """E_spen (B,): sum over ordered keypoint pairs (different, non-adjacent links) of max(delta - distance, 0), m."""
-    k = hand.keypoints(state)
+    k = hand.keypoints(state) - state.root_pos[:, None]  # palm-relative: keeps the expansion below well conditioned
     kk = (k * k).sum(-1)
     dist = torch.sqrt((kk[:, :, None] + kk[:, None] - 2 * k @ k.transpose(1, 2)).clamp_min(0.0) + _EPS)
     penalty = (hand.cfg.spen_threshold_m - dist).clamp_min(0.0)

@@ -165,8 +165,9 @@ class HandModel:
 
     def points_on_links(self, state: HandState, local: torch.Tensor, link: torch.Tensor) -> torch.Tensor:
         """World positions (B, P, 3) of points given in link frames (P, 3) on links ``link`` (P,)."""
-        rot = state.link_rot[:, link]  # (B, P, 3, 3)
-        return (rot @ local[None, :, :, None])[..., 0] + state.link_pos[:, link]
+        rot = state.link_rot.index_select(1, link)  # (B, P, 3, 3)
+        # multiply-and-sum beats thousands of tiny batched matmuls on the CPU
+        return (rot * local[None, :, None, :]).sum(-1) + state.link_pos.index_select(1, link)
 
     def query_points(self, state: HandState) -> torch.Tensor:
         """(B, Q, 3) world positions of the surface query points."""
@@ -175,3 +176,12 @@ class HandModel:
     def keypoints(self, state: HandState) -> torch.Tensor:
         """(B, K, 3) world positions of the self-penetration keypoints."""
         return self.points_on_links(state, self.keypoint_local, self.keypoint_link)
+
+
+def hand_model_for(cfg, dtype: torch.dtype = torch.float32, device: str | torch.device = "cpu") -> HandModel:
+    """The hand model matching a :class:`~naf_bench.config.BenchConfig`: ``cfg.hand`` and the robot's wrist lock.
+
+    Build it this way so the optimised hand and the executed one (locked at
+    ``cfg.robot.wrist_lock_*``) have the same forearm geometry.
+    """
+    return HandModel(cfg.hand, (cfg.robot.wrist_lock_wrj1_rad, cfg.robot.wrist_lock_wrj0_rad), dtype=dtype, device=device)

@@ -59,9 +59,9 @@ def query_points_figure_png(cfg: BenchConfig) -> bytes:
     """The hand's query points in the canonical pose, coloured by link, from three sides (palm frame)."""
     import torch
 
-    from naf_bench.hand.model import HandModel
+    from naf_bench.hand.model import hand_model_for
 
-    hand = HandModel(cfg.hand, (cfg.robot.wrist_lock_wrj1_rad, cfg.robot.wrist_lock_wrj0_rad), dtype=torch.float64)
+    hand = hand_model_for(cfg, dtype=torch.float64)
     state = hand.forward(hand.pack(torch.zeros(1, 3), torch.eye(3)[None], torch.zeros(1, 22)))
     points = hand.query_points(state)[0].numpy()
     link = hand.query_link.numpy()
