@@ -122,6 +122,8 @@ def test_quaternion_targets_and_bad_targets(ik):
         ik.solve([0, 0, 0.2], np.eye(3) * 2)
     with pytest.raises(NafBenchError, match="position"):
         ik.solve([0, 0], rot)
+    with pytest.raises(NafBenchError, match="hand_qpos"):
+        ik.solve([0, 0, 0.2], rot, hand_qpos=np.zeros(24))
 
 
 def test_mujoco_hand_matches_the_torch_model_at_an_ik_solution(world, ik):

@@ -17,6 +17,14 @@ flange -> palm transform of the compiled model (wrist locked). Around it:
 - among accepted solutions the one nearest home (joint-space) wins; if none
   is accepted the result says why (beyond reach, no convergence, limits, or
   which geoms collide) instead of returning a wrong answer.
+
+Objects are not part of the collision check (a grasp touches its object).
+Measured with the default base at (-0.75, 0, 0): over the table centre the
+palm can go down to 7 cm facing down (the forearm is 13.5 cm thick) and to
+21 cm with the fingers hanging down (they are 19 cm long); palm-down poses
+with the fingers along +x fail within about 0.3 m of the base, where the
+flange would sit on top of it. Near full stretch (flange over 1.25 m from the
+shoulder) the solver may stop short and reports "did not converge".
 """
 
 from __future__ import annotations
@@ -154,6 +162,14 @@ class ArmIK:
             k = m.body_parentid[k]
         return False
 
+    def _hand(self, hand_qpos) -> np.ndarray:
+        if hand_qpos is None:
+            return np.zeros(len(self.index.hand_qpos_adr))
+        q = np.asarray(hand_qpos, dtype=np.float64)
+        if q.shape != (len(self.index.hand_qpos_adr),) or not np.all(np.isfinite(q)):
+            raise NafBenchError(f"hand_qpos must be {len(self.index.hand_qpos_adr)} finite joint angles (order HAND_JOINTS), got shape {q.shape}")
+        return q
+
     def _set(self, arm_qpos: np.ndarray, hand_qpos: np.ndarray) -> None:
         d = self._data
         d.qpos[:] = self.model.qpos0
@@ -163,7 +179,7 @@ class ArmIK:
 
     def collisions(self, arm_qpos, hand_qpos=None) -> list[str]:
         """Names of the geom pairs closer than the clearance at this configuration ("a|b")."""
-        hand = np.zeros(len(self.index.hand_qpos_adr)) if hand_qpos is None else np.asarray(hand_qpos, dtype=np.float64)
+        hand = self._hand(hand_qpos)
         self._set(np.asarray(arm_qpos, dtype=np.float64), hand)
         m, d, clear = self.model, self._data, self.cfg.ik_clearance_m
         hits = []
@@ -180,7 +196,7 @@ class ArmIK:
 
     def hand_root_pose(self, arm_qpos, hand_qpos=None) -> tuple[np.ndarray, np.ndarray]:
         """World position (m) and rotation matrix of the palm at ``arm_qpos`` (MuJoCo FK)."""
-        hand = np.zeros(len(self.index.hand_qpos_adr)) if hand_qpos is None else np.asarray(hand_qpos, dtype=np.float64)
+        hand = self._hand(hand_qpos)
         self._set(np.asarray(arm_qpos, dtype=np.float64), hand)
         b = self.index.hand_root_body_id
         return self._data.xpos[b].copy(), self._data.xmat[b].reshape(3, 3).copy()
@@ -240,7 +256,7 @@ class ArmIK:
             raise NafBenchError("IK target must be a position (3,) and a rotation (3x3 matrix or w,x,y,z quaternion), all finite")
         if abs(np.linalg.det(rot) - 1.0) > 1e-6 or np.abs(rot.T @ rot - np.eye(3)).max() > 1e-6:
             raise NafBenchError("IK target rotation is not a rotation matrix (R^T R = I, det 1)")
-        hand = np.zeros(len(self.index.hand_qpos_adr)) if hand_qpos is None else np.asarray(hand_qpos, dtype=np.float64)
+        hand = self._hand(hand_qpos)
 
         flange_pos, flange_rot = self.flange_target(target_pos, rot)
         reach = float(np.linalg.norm(flange_pos - self._shoulder))
