@@ -44,6 +44,9 @@ def list_cmd() -> None:
     from naf_bench.sim.tasks import TASKS
 
     _echo_table("tasks", [(n, TASKS.get(n).description) for n in TASKS])
+    from naf_bench.features.backbones import BACKBONES
+
+    _echo_table("backbones", [(n, BACKBONES.get(n).description) for n in BACKBONES])
 
 
 @app.command("config")
@@ -88,6 +91,42 @@ def robot_figures_cmd(
 
     for path in write_robot_figures(_config(set_), out):
         typer.echo(f"wrote {path}")
+
+
+@app.command("field")
+def field_cmd(
+    task: str = typer.Option(..., "--task", help="Task name (see `naf-bench list`)."),
+    method: str = typer.Option(..., "--method", help="Field kind: dff, sparsedff or naf."),
+    backbone: Optional[str] = typer.Option(None, "--backbone", help="Feature backbone (default: features.backbone, i.e. synthetic)."),
+    seed: int = typer.Option(0, "--seed", help="Scene seed."),
+    pretrain_seeds: str = typer.Option("1000,1001,1002,1003", "--pretrain-seeds", help="Seeds of the same task that pre-train naf and sparsedff (comma separated)."),
+    out: Path = typer.Option(..., "--out", help="Output folder (created if missing)."),
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Draw a scene's feature field: the cloud coloured by the PCA of its features (raw and through the field)."""
+    import dataclasses
+
+    from naf_bench.io import ensure_writable_dir
+    from naf_bench.sim.tasks import TASKS
+
+    cfg = _config(set_)
+    if backbone:
+        cfg = dataclasses.replace(cfg, features=dataclasses.replace(cfg.features, backbone=backbone))
+    try:
+        seeds = tuple(int(s) for s in pretrain_seeds.split(",") if s.strip())
+    except ValueError:
+        raise NafBenchError(f"--pretrain-seeds expects comma-separated integers, got {pretrain_seeds!r}") from None
+    from naf_bench.features.backbones import make_backbone
+    from naf_bench.fields.registry import FIELDS
+    from naf_bench.fields.show import write_field_pictures
+
+    if FIELDS.get(method).needs_pretraining and not seeds:  # validate everything before the slow work
+        raise NafBenchError(f"method {method!r} needs at least one --pretrain-seeds seed")
+    bb = make_backbone(cfg.features)
+    task_obj = TASKS.get(task)
+    out_dir = ensure_writable_dir(out)
+    written = write_field_pictures(task_obj, method, seed, cfg, bb, out_dir, seeds)
+    typer.echo(f"wrote {len(written)} files to {out_dir}")
 
 
 def main(argv: Optional[List[str]] = None) -> int:

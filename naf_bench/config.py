@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 from naf_bench.errors import NafBenchError
+from naf_bench.features.config import FeatureConfig
+from naf_bench.fields.config import FieldsConfig
 from naf_bench.hand.config import HandConfig
 from naf_bench.sim.robot_config import RobotConfig
 
@@ -106,6 +108,8 @@ def _sub_configs() -> dict[str, type]:
         "camera": CameraConfig,
         "noise": DepthNoiseConfig,
         "cloud": CloudConfig,
+        "features": FeatureConfig,
+        "fields": FieldsConfig,
         "robot": RobotConfig,
         "hand": HandConfig,
     }
@@ -123,6 +127,10 @@ class BenchConfig:
     """The depth-noise model."""
     cloud: CloudConfig = field(default_factory=CloudConfig)
     """Point-cloud processing."""
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+    """Backbones and per-point features."""
+    fields: FieldsConfig = field(default_factory=FieldsConfig)
+    """Feature fields (DFF, SparseDFF, NAF) and their pre-training cache."""
     robot: RobotConfig = field(default_factory=RobotConfig)
     """The UR10e + Shadow Hand: placement, gains, wrist lock, arm IK."""
     hand: HandConfig = field(default_factory=HandConfig)

@@ -1,0 +1,81 @@
+"""Settings of the feature stage: backbones, back-projection and SparseDFF's pruning and refinement."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class SyntheticBackboneConfig:
+    """The ``synthetic`` backbone: a stand-in for a 2D foundation model, computed from the renderer's segmentation."""
+
+    dim: int = 48
+    """Feature channels C."""
+    patch_px: int = 14
+    """Side of the square patches the clean codes are pooled over, as a ViT/14 sees the image (pixels)."""
+    quality: float = 0.7
+    """Feature quality in [0, 1]: 1 leaves only patch pooling; lower adds per-patch noise and per-view distortion."""
+    part_weight: float = 1.0
+    """Weight of the part-label code (same part name -> same code on every object)."""
+    position_weight: float = 0.8
+    """Weight of the code of the pixel's position within its part (normalised part-frame coordinates)."""
+    object_weight: float = 0.3
+    """Weight of the object-appearance code (from the object's mean colour)."""
+    viewpoint_weight: float = 0.5
+    """Weight of the viewpoint code (direction to the camera): the view-dependent part SparseDFF's refinement removes."""
+    code_seed: int = 20240
+    """Seed of the fixed random codes: the stand-in model's 'weights', shared by every scene."""
+
+
+@dataclass(frozen=True)
+class Dinov2BackboneConfig:
+    """The ``dinov2`` backbone: DINOv2 through transformers, last-layer patch tokens. Weights are never downloaded."""
+
+    variant: str = "vits14"
+    """vits14 (facebook/dinov2-small, C = 384) or vitb14 (facebook/dinov2-base, C = 768)."""
+    local_path: str = ""
+    """Folder holding config.json and the weights (save_pretrained layout); empty: the Hugging Face cache only."""
+    image_short_side_px: int = 448
+    """The image is resized so its shorter side is about this, both sides multiples of 14 (pixels)."""
+    batch_views: int = 1
+    """Views run through the network at once (memory versus speed)."""
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    """Which backbone runs, and how its pixel features reach the cloud's points."""
+
+    backbone: str = "synthetic"
+    """Backbone name (see `naf-bench list`): synthetic (offline default) or dinov2."""
+    synthetic: SyntheticBackboneConfig = field(default_factory=SyntheticBackboneConfig)
+    """The synthetic stand-in backbone."""
+    dinov2: Dinov2BackboneConfig = field(default_factory=Dinov2BackboneConfig)
+    """The DINOv2 backbone."""
+    normalise: bool = True
+    """L2-normalise each point's feature after gathering (makes feature distances comparable across backbones)."""
+    visibility_tolerance_m: float = 0.01
+    """A point counts as seen by a view when its depth there matches the view's depth image within this (m)."""
+
+
+@dataclass(frozen=True)
+class SparseDFFConfig:
+    """SparseDFF (Wang et al., 2023): cross-view pruning and a per-point refinement MLP trained with InfoNCE between views."""
+
+    vote_radius_m: float = 0.1
+    """A point votes for its nearest point in each other view when that point lies within this (m)."""
+    keep_fraction: float = 0.8
+    """Fraction of points kept by pruning, those with the most cross-view votes."""
+    positive_radius_m: float = 0.01
+    """Points of two different views closer than this form a positive pair for InfoNCE (m)."""
+    temperature: float = 0.007
+    """InfoNCE temperature on cosine similarities (SparseDFF's value)."""
+    hidden_multiplier: int = 4
+    """The refinement MLP is C -> hidden_multiplier * C -> C."""
+    projection_dim: int = 64
+    """Output size of the projection head used only for training."""
+    pairs_per_step: int = 512
+    """Positive pairs sampled per training step (the other pairs' partners are the negatives)."""
+    iterations: int = 200
+    """Adam steps of refinement training."""
+    learning_rate: float = 1e-3
+    """Adam learning rate."""

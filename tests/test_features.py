@@ -1,0 +1,296 @@
+"""Backbones, back-projection of pixel features, and SparseDFF's pruning and refinement."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from naf_bench.config import CameraConfig
+from naf_bench.errors import NafBenchError
+from naf_bench.features.backbones import BACKBONES, FeatureMap, make_backbone
+from naf_bench.features.backproject import multiview_features, own_view_features, scene_features, visibility
+from naf_bench.features.config import Dinov2BackboneConfig, FeatureConfig, SparseDFFConfig, SyntheticBackboneConfig
+from naf_bench.features.dinov2 import IMAGENET_MEAN, IMAGENET_STD, resized_shape
+from naf_bench.features.pointscenes import toy_scene
+from naf_bench.features.sparsedff import cross_view_pairs, cross_view_votes, prune_by_votes, refine, train_refiner
+from naf_bench.features.synthetic import FixedCodes, clean_codes, part_frames, pool_patches
+from naf_bench.objects.parts import part_id
+from naf_bench.sim.cameras import RGBDView, camera_layout
+from naf_bench.sim.pointcloud import PointCloud
+
+
+# ---------------------------------------------------------------- feature maps
+
+
+@pytest.mark.parametrize("grid_hw, image_hw", [((3, 4), (42, 56)), ((5, 7), (40, 61))], ids=["integer-ratio", "odd-ratio"])
+def test_feature_map_sampling_equals_torch_bilinear_upsampling(grid_hw, image_hw):
+    rng = np.random.default_rng(0)
+    grid = rng.normal(size=(*grid_hw, 6)).astype(np.float32)
+    fmap = FeatureMap(grid, image_hw)
+    ref = torch.nn.functional.interpolate(torch.from_numpy(grid).permute(2, 0, 1)[None], size=image_hw,
+                                          mode="bilinear", align_corners=False)[0].permute(1, 2, 0).numpy()
+    np.testing.assert_allclose(fmap.dense(), ref, atol=1e-5)
+
+
+def test_pool_patches_averages_blocks_and_partial_edges():
+    image = np.arange(5 * 3 * 1, dtype=np.float32).reshape(5, 3, 1)
+    pooled = pool_patches(image, 2)
+    assert pooled.shape == (3, 2, 1)
+    assert pooled[0, 0, 0] == pytest.approx(np.mean([0, 1, 3, 4]))
+    assert pooled[0, 1, 0] == pytest.approx(np.mean([2, 5]))  # right edge: one column
+    assert pooled[2, 1, 0] == pytest.approx(14.0)  # bottom-right corner: one pixel
+
+
+# ---------------------------------------------------------------- synthetic codes
+
+
+def _two_animals():
+    """Two objects, each with a 'head' and a 'tail' (ellipsoid point sets), offset from each other."""
+    rng = np.random.default_rng(1)
+    pts, obj, part = [], [], []
+    for o, offset in [(1, (0.0, 0.0, 0.0)), (2, (0.4, 0.1, 0.0))]:
+        for label, centre in [("head", (0.1, 0.0, 0.1)), ("tail", (-0.1, 0.0, 0.05))]:
+            d = rng.normal(size=(200, 3))
+            pts.append(np.asarray(centre) + np.asarray(offset) + 0.03 * d / np.linalg.norm(d, axis=1, keepdims=True) * [2, 1, 1])
+            obj.append(np.full(200, o))
+            part.append(np.full(200, part_id(label)))
+    return np.concatenate(pts), np.concatenate(obj), np.concatenate(part)
+
+
+def test_synthetic_codes_share_part_vocabulary_across_objects():
+    cfg = SyntheticBackboneConfig(dim=48)
+    pts, obj, part = _two_animals()
+    codes = clean_codes(pts, obj, part, {1: np.array([0.6, 0.4, 0.2]), 2: np.array([0.5, 0.5, 0.3])},
+                        part_frames(pts, obj, part), FixedCodes(cfg), cfg)
+    mean = {(o, p): codes[(obj == o) & (part == part_id(p))].mean(0) for o in (1, 2) for p in ("head", "tail")}
+    cos = lambda a, b: float(a @ b / np.linalg.norm(a) / np.linalg.norm(b))  # noqa: E731
+    same_part = cos(mean[1, "head"], mean[2, "head"])
+    other_part = cos(mean[1, "head"], mean[1, "tail"])
+    assert same_part > 0.9 and same_part > other_part + 0.3
+
+
+def test_synthetic_codes_tell_the_two_ends_of_a_part_apart():
+    cfg = SyntheticBackboneConfig(dim=48)
+    pts, obj, part = _two_animals()
+    frames = part_frames(pts, obj, part)
+    codes = clean_codes(pts, obj, part, {}, frames, FixedCodes(cfg), cfg)
+    centre, axis, half, _ = frames[(1, part_id("head"))]
+    head = (obj == 1) & (part == part_id("head"))
+    along = (pts[head] - centre) @ axis / half
+    near_end, far_end = codes[head][along > 0.7].mean(0), codes[head][along < -0.7].mean(0)
+    assert axis @ (pts[obj == 1].mean(0) - centre) > 0  # the axis points towards the object's centroid
+    assert float(near_end @ far_end / np.linalg.norm(near_end) / np.linalg.norm(far_end)) < 0.9
+
+
+def _hand_made_views(shape=(48, 64), n_views=2, seed=0):
+    """Views of a tilted plane (object 1, parts alternating by column) for the corner cameras, small images."""
+    cams = camera_layout(CameraConfig(width_px=shape[1], height_px=shape[0]))[:n_views]
+    rng = np.random.default_rng(seed)
+    views = []
+    for cam in cams:
+        depth = np.full(shape, 1.2, dtype=np.float32) + 0.05 * np.linspace(0, 1, shape[1], dtype=np.float32)[None]
+        obj = np.ones(shape, dtype=np.int32)
+        obj[:, : shape[1] // 5] = -1
+        depth[obj < 0] = 0.0
+        part = np.where(np.arange(shape[1])[None] % 16 < 8, part_id("head"), part_id("tail")).astype(np.int16).repeat(shape[0], 0)
+        views.append(RGBDView(cam, rng.integers(0, 255, (*shape, 3), dtype=np.uint8), depth, obj, part))
+    return views
+
+
+def test_synthetic_backbone_is_deterministic_and_quality_controls_noise():
+    views = _hand_made_views()
+    clean = make_backbone(FeatureConfig(synthetic=SyntheticBackboneConfig(quality=1.0)))
+    noisy = make_backbone(FeatureConfig(synthetic=SyntheticBackboneConfig(quality=0.3)))
+    a = noisy.extract(views, np.random.default_rng(3))
+    b = noisy.extract(views, np.random.default_rng(3))
+    c = noisy.extract(views, np.random.default_rng(4))
+    assert all(np.array_equal(x.grid, y.grid) for x, y in zip(a, b))
+    assert not np.allclose(a[0].grid, c[0].grid)
+    ref = clean.extract(views, np.random.default_rng(3))
+    assert ref[0].grid.shape == (-(-48 // 14), -(-64 // 14), 48)
+    np.testing.assert_allclose(ref[0].grid, clean.extract(views, np.random.default_rng(99))[0].grid)  # quality 1: no noise
+    assert np.abs(a[0].grid - ref[0].grid).mean() > 0.01
+
+
+# ---------------------------------------------------------------- back-projection
+
+
+def _cloud_of(views, n_per_view=30, seed=0):
+    rng = np.random.default_rng(seed)
+    parts = []
+    for v, view in enumerate(views):
+        rows, cols = np.nonzero(view.depth > 0)
+        pick = rng.choice(len(rows), n_per_view, replace=False)
+        r, c = rows[pick], cols[pick]
+        pts = view.camera.back_project(np.stack([c, r], 1).astype(float), view.depth[r, c].astype(float)).astype(np.float32)
+        parts.append(PointCloud(pts, view.rgb[r, c], np.full(n_per_view, v, np.int16), np.stack([r, c], 1).astype(np.int32),
+                                view.object_id[r, c], view.part_id[r, c]))
+    return PointCloud.concatenate(parts)
+
+
+def test_own_view_features_read_each_point_at_its_pixel():
+    views = _hand_made_views()
+    cloud = _cloud_of(views)
+    rng = np.random.default_rng(0)
+    maps = [FeatureMap(rng.normal(size=(4, 5, 3)).astype(np.float32), (48, 64)) for _ in views]
+    own = own_view_features(cloud, maps)
+    for i in range(len(cloud)):
+        v = cloud.view_ids[i]
+        np.testing.assert_allclose(own[i], maps[v].sample(cloud.pixels[i : i + 1, 0], cloud.pixels[i : i + 1, 1])[0], atol=1e-6)
+
+
+def test_multiview_features_average_the_views_that_see_a_point_and_skip_occluded_ones():
+    views = _hand_made_views()
+    cam1 = views[1].camera
+    # A point seen by view 1 only (view 0's depth images say something is in front of it there)
+    target = np.array([[0.02, -0.01, 0.05]], dtype=np.float32)
+    rng = np.random.default_rng(0)
+    maps = [FeatureMap(rng.normal(size=(4, 5, 3)).astype(np.float32), (48, 64)) for _ in views]
+    new_views = []
+    for view in views:
+        uv, z = view.camera.project(target.astype(float))
+        depth = view.depth.copy()
+        r, c = int(round(uv[0, 1])), int(round(uv[0, 0]))
+        depth[r, c] = z[0]
+        new_views.append(dataclasses.replace(view, depth=depth))
+    occluded = [new_views[0], new_views[1]]
+    d0 = occluded[0].depth.copy()
+    uv0, z0 = occluded[0].camera.project(target.astype(float))
+    d0[int(round(uv0[0, 1])), int(round(uv0[0, 0]))] = z0[0] - 0.1  # something 10 cm in front
+    occluded[0] = dataclasses.replace(occluded[0], depth=d0)
+    uv1, _ = cam1.project(target.astype(float))
+    cloud = PointCloud(target, np.zeros((1, 3), np.uint8), np.array([1], np.int16),
+                       np.array([[int(round(uv1[0, 1])), int(round(uv1[0, 0]))]], np.int32), np.ones(1, np.int32), np.ones(1, np.int16))
+    seen0, rows0, cols0 = visibility(target, new_views[0], 0.01)
+    assert seen0[0] and not visibility(target, occluded[0], 0.01)[0][0]
+    both = multiview_features(cloud, new_views, maps, 0.01)
+    expected = 0.5 * (maps[0].sample(rows0, cols0)[0] + maps[1].sample(cloud.pixels[:, 0], cloud.pixels[:, 1])[0])
+    np.testing.assert_allclose(both[0], expected, atol=1e-6)
+    only_own = multiview_features(cloud, occluded, maps, 0.01)
+    np.testing.assert_allclose(only_own[0], maps[1].sample(cloud.pixels[:, 0], cloud.pixels[:, 1])[0], atol=1e-6)
+
+
+def test_scene_features_normalise_and_keep_point_attributes():
+    views = _hand_made_views()
+    cloud = _cloud_of(views)
+    sf = scene_features(cloud, views, make_backbone(FeatureConfig()), FeatureConfig(), np.random.default_rng(0))
+    assert sf.view_features.shape == sf.fused_features.shape == (len(cloud), 48)
+    np.testing.assert_allclose(np.linalg.norm(sf.fused_features, axis=1), 1.0, atol=1e-5)
+    np.testing.assert_array_equal(sf.view_ids, cloud.view_ids)
+    with pytest.raises(ValueError, match="empty"):
+        scene_features(cloud.select(np.zeros(len(cloud), bool)), views, make_backbone(FeatureConfig()), FeatureConfig(),
+                       np.random.default_rng(0))
+
+
+# ---------------------------------------------------------------- dinov2
+
+
+@pytest.fixture(scope="module")
+def tiny_dinov2(tmp_path_factory):
+    from transformers import Dinov2Config, Dinov2Model
+
+    torch.manual_seed(0)  # transformers' own initialiser draws from the global generator
+    model = Dinov2Model(Dinov2Config(hidden_size=32, num_hidden_layers=2, num_attention_heads=2, intermediate_size=64,
+                                     patch_size=14, image_size=56))
+    folder = tmp_path_factory.mktemp("tiny-dinov2")
+    model.save_pretrained(folder)
+    return folder, model.eval()
+
+
+def test_dinov2_backend_runs_end_to_end_on_a_tiny_random_model(tiny_dinov2):
+    folder, reference = tiny_dinov2
+    cfg = FeatureConfig(backbone="dinov2", dinov2=Dinov2BackboneConfig(local_path=str(folder), image_short_side_px=56))
+    backbone = make_backbone(cfg)
+    assert backbone.dim == 32
+    views = _hand_made_views()
+    maps = backbone.extract(views, np.random.default_rng(0))
+    h_px, w_px = resized_shape(48, 64, 56, 14)
+    assert (h_px % 14, w_px % 14) == (0, 0)
+    assert maps[0].grid.shape == (h_px // 14, w_px // 14, 32) and maps[0].image_shape == (48, 64)
+    # Same tokens as running the saved model by hand on the normalised, resized image
+    img = (views[1].rgb.astype(np.float32) / 255.0 - IMAGENET_MEAN) / IMAGENET_STD
+    pix = torch.nn.functional.interpolate(torch.tensor(img, dtype=torch.float32).permute(2, 0, 1)[None], size=(h_px, w_px),
+                                          mode="bilinear", align_corners=False, antialias=True)
+    with torch.no_grad():
+        tokens = reference(pixel_values=pix).last_hidden_state[0, 1:]
+    np.testing.assert_allclose(maps[1].grid.reshape(-1, 32), tokens.numpy(), atol=1e-4)
+    sf = scene_features(_cloud_of(views), views, backbone, cfg, np.random.default_rng(0))
+    assert sf.dim == 32 and np.isfinite(sf.fused_features).all()
+
+
+def test_dinov2_missing_weights_raise_a_clear_error(tmp_path):
+    cfg = FeatureConfig(backbone="dinov2", dinov2=Dinov2BackboneConfig(local_path=str(tmp_path / "nowhere")))
+    with pytest.raises(NafBenchError, match="save_pretrained") as err:
+        make_backbone(cfg)
+    assert "local_path" in str(err.value) and "never downloads" in str(err.value)
+    with pytest.raises(NafBenchError, match="variant"):
+        make_backbone(FeatureConfig(backbone="dinov2", dinov2=Dinov2BackboneConfig(variant="vitg14")))
+
+
+def test_cli_exits_2_when_dinov2_weights_are_absent(tmp_path):
+    env = dict(os.environ, HF_HOME=str(tmp_path / "hf"), HF_HUB_OFFLINE="1", MUJOCO_GL="egl")
+    proc = subprocess.run([sys.executable, "-m", "naf_bench", "field", "--task", "primitives", "--method", "dff",
+                           "--backbone", "dinov2", "--out", str(tmp_path / "out")], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert "DINOv2 weights" in proc.stderr and "save_pretrained" in proc.stderr
+    assert not (tmp_path / "out").exists()  # nothing written before the error
+
+
+def test_backbones_registry_lists_both():
+    assert BACKBONES.names() == ["dinov2", "synthetic"]
+    assert "not DINOv2" in BACKBONES.get("synthetic").description
+
+
+# ---------------------------------------------------------------- SparseDFF pruning and refinement
+
+
+def test_cross_view_votes_by_hand():
+    # view 0: points a (0,0,0), b (0.5,0,0); view 1: c (0.01,0,0), d (0.02,0,0)
+    pts = np.array([[0, 0, 0], [0.5, 0, 0], [0.01, 0, 0], [0.02, 0, 0]], dtype=np.float32)
+    views = np.array([0, 0, 1, 1])
+    # a's nearest in view 1 is c; b has none within 0.1 m; c's and d's nearest in view 0 are both a.
+    np.testing.assert_array_equal(cross_view_votes(pts, views, 0.1), [2, 0, 1, 0])
+    keep = prune_by_votes(pts, views, SparseDFFConfig(keep_fraction=0.5))
+    np.testing.assert_array_equal(keep, [0, 2])
+
+
+def test_pruning_removes_a_stray_cluster_seen_by_one_view():
+    scene = toy_scene(np.random.default_rng(0)).features
+    stray = np.random.default_rng(1).normal([0.6, 0.6, 0.3], 0.01, size=(40, 3)).astype(np.float32)
+    pts = np.concatenate([scene.points, stray])
+    views = np.concatenate([scene.view_ids, np.zeros(40, np.int16)])
+    keep = prune_by_votes(pts, views, SparseDFFConfig())
+    assert len(keep) == round(0.8 * len(pts))
+    assert not np.isin(np.arange(len(scene.points), len(pts)), keep).any()
+
+
+def _cross_view_agreement(points, features, view_ids, radius=0.01):
+    """Fraction of cross-view positive pairs (i, j) where j's view point most similar to i lies within 2 cm of i."""
+    pairs = cross_view_pairs(points, view_ids, radius)
+    f = features / np.linalg.norm(features, axis=1, keepdims=True)
+    hits = []
+    for i, j in pairs:
+        others = np.flatnonzero(view_ids == view_ids[j])
+        best = others[np.argmax(f[others] @ f[i])]
+        hits.append(np.linalg.norm(points[best] - points[i]) < 0.02)
+    return float(np.mean(hits))
+
+
+def test_sparsedff_refinement_raises_cross_view_agreement():
+    rng = np.random.default_rng(0)
+    cfg = SparseDFFConfig()
+    train = [toy_scene(rng, quality=0.4).features for _ in range(3)]
+    held_out = toy_scene(rng, quality=0.4).features
+    refiner, log = train_refiner([(s.points, s.view_features, s.view_ids) for s in train], cfg, torch.Generator().manual_seed(0))
+    assert np.mean(log["losses"][-10:]) < np.mean(log["losses"][:10]) - 0.5
+    before = _cross_view_agreement(held_out.points, held_out.view_features, held_out.view_ids)
+    after = _cross_view_agreement(held_out.points, refine(refiner, held_out.view_features), held_out.view_ids)
+    print(f"cross-view agreement (nearest feature within 2 cm): raw {before:.3f}, refined {after:.3f}")
+    assert after > before + 0.03
