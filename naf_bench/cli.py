@@ -93,6 +93,70 @@ def robot_figures_cmd(
         typer.echo(f"wrote {path}")
 
 
+@app.command("make-assets")
+def make_assets_cmd(
+    only: Optional[List[str]] = typer.Option(None, "--only", help="Regenerate only this object category (repeatable)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Asset folder (default: the package's assets/objects)."),
+) -> None:
+    """Regenerate the object assets (union, part labels, CoACD pieces) deterministically; slow (minutes)."""
+    from naf_bench.io import ensure_writable_dir
+    from naf_bench.objects.library import ASSET_DIR, make_assets
+
+    out_dir = ensure_writable_dir(out if out is not None else ASSET_DIR)
+    written = make_assets(out_dir, only, log=typer.echo)
+    typer.echo(f"wrote {len(written)} files to {out_dir}")
+
+
+@app.command("gallery")
+def gallery_cmd(out: Path = typer.Option(..., "--out", help="PNG file to write.")) -> None:
+    """A picture of every committed object, each part in its vocabulary colour."""
+    from naf_bench.io import atomic_write_bytes, ensure_writable_dir
+    from naf_bench.objects.gallery import gallery_png
+    from naf_bench.objects.generator import CATEGORIES
+    from naf_bench.objects.library import instances_of, load_object
+
+    ensure_writable_dir(out.parent if str(out.parent) else Path("."))
+    kinds = ("animal", "tool", "distractor")
+    names = sorted(CATEGORIES.names(), key=lambda n: (kinds.index(CATEGORIES.get(n).kind), n))
+    models = [load_object(n, k, name=f"{n}_{k}") for n in names for k in instances_of(n)]
+    atomic_write_bytes(out, gallery_png(models, columns=6, title="naf-bench objects, every instance, parts in vocabulary colours"))
+    typer.echo(f"wrote {out}")
+
+
+@app.command("show")
+def show_cmd(
+    task: List[str] = typer.Option(..., "--task", help="Task name, or task:seed (repeat for several panels)."),
+    seed: int = typer.Option(0, "--seed", help="Scene seed of panels without their own; a task repeated gets seed, seed+1, ..."),
+    out: Path = typer.Option(..., "--out", help="PNG file to write."),
+    title: str = typer.Option("", "--title", help="Picture title."),
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """A picture of settled scenes: RGB from the arm's side and parts coloured, one panel per --task."""
+    from naf_bench.io import atomic_write_bytes, ensure_writable_dir
+    from naf_bench.sim.scenes import scene_picture_png
+    from naf_bench.sim.sensing import seed_streams
+    from naf_bench.sim.tasks import TASKS
+    from naf_bench.sim.world import build_world
+
+    cfg = _config(set_)
+    refs, seen = [], {}
+    for item in task:  # validate everything before writing anything
+        name, sep, own = item.partition(":")
+        if sep and not own.lstrip("-").isdigit():
+            raise NafBenchError(f"--task {item!r}: expected NAME or NAME:SEED")
+        refs.append((TASKS.get(name), int(own) if sep else seed + seen.get(name, 0)))
+        seen[name] = seen.get(name, 0) + (0 if sep else 1)
+    ensure_writable_dir(out.parent if str(out.parent) else Path("."))
+    panels = []
+    for t, s in refs:
+        scene = t.sample_scene(seed_streams(s, 3)[0])  # the scene stream observe() uses
+        world = build_world(scene, cfg.world, cfg.camera)
+        world.settle(cfg.world.settle_time_s)
+        panels.append((f"{t.name}:{s}", world))
+    atomic_write_bytes(out, scene_picture_png(panels, title=title))
+    typer.echo(f"wrote {out}")
+
+
 @app.command("field")
 def field_cmd(
     task: str = typer.Option(..., "--task", help="Task name (see `naf-bench list`)."),

@@ -33,7 +33,40 @@ class Task:
         raise NotImplementedError(f"task {self.name!r} does not implement sample_scene")
 
 
-TASKS: Registry[Task] = Registry("task")
+class TaskRegistry(Registry[Task]):
+    """The task registry. The package's TOML task files (tasks/*.toml, read by
+    :mod:`naf_bench.sim.scenes`) are registered the first time it is read, so
+    importing this module reads no files."""
+
+    def __init__(self) -> None:
+        super().__init__("task")
+        self._files_loaded = False
+
+    def _load_files(self) -> None:
+        if not self._files_loaded:
+            from naf_bench.sim.scenes import register_package_tasks
+
+            register_package_tasks(self)  # raises before registering anything if a file is malformed
+            self._files_loaded = True
+
+    def get(self, name: str) -> Task:
+        self._load_files()
+        return super().get(name)
+
+    def names(self) -> list[str]:
+        self._load_files()
+        return super().names()
+
+    def __contains__(self, name: object) -> bool:
+        self._load_files()
+        return super().__contains__(name)
+
+    def __len__(self) -> int:
+        self._load_files()
+        return super().__len__()
+
+
+TASKS: TaskRegistry = TaskRegistry()
 
 
 def register_task(task: Task) -> Task:
