@@ -47,6 +47,14 @@ def list_cmd() -> None:
     from naf_bench.features.backbones import BACKBONES
 
     _echo_table("backbones", [(n, BACKBONES.get(n).description) for n in BACKBONES])
+    from naf_bench.methods import METHODS
+
+    _echo_table("methods", [(n, METHODS.get(n).description) for n in METHODS])
+    from naf_bench.eval.experiments import load_experiments
+
+    exp = load_experiments()
+    _echo_table("experiment rows", [(r.name, f"{r.table} table; demo {r.demo}; pre-train {', '.join(map(str, r.pretrain))}") for r in exp.rows])
+    _echo_table("demos", [(d.name, f"{d.task} seed {d.seed}, parts {', '.join(d.target_parts)}") for d in exp.demos])
 
 
 @app.command("config")
@@ -79,18 +87,6 @@ def render_cmd(
     written = write_observation(obs, out_dir, title=f"{task} seed {seed}: {len(obs.cloud)} points")
     typer.echo(f"{task} seed {seed}: {len(obs.fused)} fused points, {len(obs.cloud)} after segmentation and downsampling")
     typer.echo(f"wrote {len(written)} files to {out_dir}")
-
-
-@app.command("robot-figures")
-def robot_figures_cmd(
-    out: Path = typer.Option(Path("results/figures"), "--out", help="Output folder (created if missing)."),
-    set_: Optional[List[str]] = SetOption,
-) -> None:
-    """Draw the UR10e + Shadow Hand at the table (robot.png) and the hand's query points (hand_query_points.png)."""
-    from naf_bench.sim.robot_figures import write_robot_figures
-
-    for path in write_robot_figures(_config(set_), out):
-        typer.echo(f"wrote {path}")
 
 
 @app.command("make-assets")
@@ -191,6 +187,206 @@ def field_cmd(
     out_dir = ensure_writable_dir(out)
     written = write_field_pictures(task_obj, method, seed, cfg, bb, out_dir, seeds)
     typer.echo(f"wrote {len(written)} files to {out_dir}")
+
+
+@app.command("make-demos")
+def make_demos_cmd(
+    only: Optional[List[str]] = typer.Option(None, "--only", help="Synthesise only this demo (repeatable); default: all."),
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Synthesise the demo grasps by optimisation against the object geometry; keep those that pass the lift test."""
+    from naf_bench.eval.demos import DEMO_DIR, make_demos
+    from naf_bench.io import ensure_writable_dir
+
+    cfg = _config(set_)
+    ensure_writable_dir(DEMO_DIR)
+    found = make_demos(only, cfg, log=typer.echo)
+    missing = [n for n, ok in found.items() if not ok]
+    typer.echo(f"{len(found) - len(missing)} of {len(found)} demos passed the lift test" + (f"; failed: {', '.join(missing)}" if missing else ""))
+    if missing:
+        raise typer.Exit(1)
+
+
+@app.command("lift")
+def lift_cmd(
+    demo: str = typer.Option(..., "--demo", help="Demo name (see tasks/experiments.toml)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Scene seed (default: the demo's own)."),
+    record: Optional[Path] = typer.Option(None, "--record", help="Write the executed trial as MCAP (Foxglove)."),
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Execute a stored demo grasp in its scene with the lift test and print the trial record as JSON."""
+    from naf_bench.eval.demos import replay_demo
+    from naf_bench.eval.experiments import load_experiments
+    from naf_bench.io import ensure_writable_dir, to_json
+
+    cfg = _config(set_)
+    load_experiments().demo(demo)  # validate before the slow work
+    if record is not None:
+        ensure_writable_dir(record.parent if str(record.parent) else Path("."))
+    result = replay_demo(demo, cfg, seed, record)
+    typer.echo(to_json({"demo": demo, "seed": seed, **result.to_dict()}))
+    if record is not None:
+        typer.echo(f"recorded {record}", err=True)
+
+
+@app.command("robot-figures")
+def robot_figures_cmd(
+    out: Path = typer.Option(Path("results/figures"), "--out", help="Output folder (created if missing)."),
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Draw the UR10e + Shadow Hand at the table (robot.png) and the hand's query points (hand_query_points.png)."""
+    from naf_bench.sim.robot_figures import write_robot_figures
+
+    for path in write_robot_figures(_config(set_), out):
+        typer.echo(f"wrote {path}")
+
+
+def _load_plugins(plugins: Optional[List[str]]) -> None:
+    """Import user modules that register their own methods, backbones, fields or tasks."""
+    import importlib
+
+    for name in plugins or []:
+        try:
+            importlib.import_module(name)
+        except ImportError as exc:
+            raise NafBenchError(f"cannot import plugin module {name!r}: {exc}") from None
+
+
+def _trial_setup(method: str, backbone: Optional[str], device: str, set_, plugins):
+    """Validated config, method and device for the commands that run trials (nothing written yet)."""
+    import dataclasses
+
+    _load_plugins(plugins)
+    from naf_bench.features.backbones import BACKBONES
+    from naf_bench.methods import METHODS
+
+    cfg = _config(set_)
+    METHODS.get(method)
+    if backbone is not None:
+        BACKBONES.get(backbone)
+        cfg = dataclasses.replace(cfg, features=dataclasses.replace(cfg.features, backbone=backbone))
+    if device != "cpu":
+        import torch
+
+        if not device.startswith("cuda") or not torch.cuda.is_available():
+            raise NafBenchError(f"device {device!r} is not available; allowed: cpu" + (", cuda" if torch.cuda.is_available() else ""))
+    return cfg
+
+
+PluginOption = typer.Option(None, "--plugin", help="Import this module first (it may register methods, backbones, fields).")
+
+
+@app.command("run")
+def run_cmd(
+    task: str = typer.Option("monkey_in_context", "--task", help="Test task; its first table row is run (see `naf-bench list`)."),
+    method: str = typer.Option("naf", "--method", help="Method: naf, sparsedff, dff, or one a --plugin registers."),
+    demo: Optional[str] = typer.Option(None, "--demo", help="Pick the row of this test task with this demo."),
+    trials: Optional[int] = typer.Option(None, "--trials", help="Number of trials (default: the row's 10)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="First trial seed (default: the row's seeds, 0-9)."),
+    backbone: Optional[str] = typer.Option(None, "--backbone", help="Feature backbone (default: synthetic)."),
+    out: Path = typer.Option(Path("runs"), "--out", help="Results folder: records go to OUT/records/."),
+    resume: bool = typer.Option(False, "--resume", help="Finish an interrupted run: keep its records, run the rest."),
+    record: Optional[Path] = typer.Option(None, "--record", help="Folder for an MCAP recording of every trial."),
+    workers: int = typer.Option(1, "--workers", help="Trials in parallel (local processes)."),
+    device: str = typer.Option("cpu", "--device", help="Torch device for fields and optimisation: cpu or cuda."),
+    plugin: Optional[List[str]] = PluginOption,
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Run one table row end to end: sense, pre-train (cached), transfer the demo grasp, lift-test; a record per trial."""
+    from naf_bench.eval.experiments import load_experiments
+    from naf_bench.io import ensure_writable_dir
+
+    cfg = _trial_setup(method, backbone, device, set_, plugin)
+    exp = load_experiments()
+    from naf_bench.sim.tasks import TASKS
+
+    TASKS.get(task)
+    rows = exp.rows_for_test(task)
+    if not rows:
+        tested = sorted({r.test for r in exp.rows})
+        raise NafBenchError(f"task {task!r} is the test task of no table row; test tasks: {', '.join(tested)}")
+    if demo is not None:
+        exp.demo(demo)
+        rows = [r for r in rows if r.demo == demo]
+        if not rows:
+            demos = sorted({r.demo for r in exp.rows_for_test(task)})
+            raise NafBenchError(f"no row tests {task!r} with demo {demo!r}; its demos: {', '.join(demos)}")
+    row = rows[0]
+    if trials is not None and trials < 1:
+        raise NafBenchError(f"--trials must be at least 1, got {trials}")
+    if workers < 1:
+        raise NafBenchError(f"--workers must be at least 1, got {workers}")
+    first = row.seeds[0] if seed is None else seed
+    count = len(row.seeds) if trials is None else trials
+    seeds = list(range(first, first + count)) if (seed is not None or trials is not None) else list(row.seeds)
+    from naf_bench.eval.demos import load_demo
+    from naf_bench.eval.trials import check_resume, run_row, summarise
+
+    load_demo(row.demo)  # a missing demo file is bad input, found before any work
+    check_resume(out, row, method, seeds, resume, cfg)  # refuses to overwrite before anything is written
+    ensure_writable_dir(out)
+    if record is not None:
+        ensure_writable_dir(record)
+    typer.echo(f"row {row.name}: method {method}, backbone {cfg.features.backbone}, seeds {seeds[0]}..{seeds[-1]}")
+    records = run_row(row, method, seeds, cfg, out, resume=resume, workers=workers, device=device, record_dir=record, log=typer.echo)
+    typer.echo(f"{method} on {row.name}: {summarise(records)}")
+    typer.echo(f"records in {out / 'records'}")
+
+
+@app.command("tables")
+def tables_cmd(
+    methods: Optional[List[str]] = typer.Option(None, "--method", help="Methods to run (default: naf, sparsedff, dff)."),
+    rows: Optional[List[str]] = typer.Option(None, "--row", help="Rows to run (default: all eleven)."),
+    trials: Optional[int] = typer.Option(None, "--trials", help="Trials per row (default: the row's 10)."),
+    out: Path = typer.Option(Path("results"), "--out", help="Results folder (records, tables)."),
+    rebuild_only: bool = typer.Option(False, "--rebuild-only", help="Run nothing: rebuild the tables from the records."),
+    backbone: Optional[str] = typer.Option(None, "--backbone", help="Feature backbone (default: synthetic)."),
+    workers: int = typer.Option(1, "--workers", help="Trials in parallel (local processes)."),
+    device: str = typer.Option("cpu", "--device", help="Torch device: cpu or cuda."),
+    plugin: Optional[List[str]] = PluginOption,
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Run (or reuse) every row for every method and write results/tables/ (Markdown and LaTeX, paper numbers beside)."""
+    from naf_bench.eval.experiments import load_experiments
+    from naf_bench.eval.tables import write_tables
+    from naf_bench.io import ensure_writable_dir
+
+    methods = methods or ["naf", "sparsedff", "dff"]
+    cfg = None
+    for m in methods:
+        cfg = _trial_setup(m, backbone, device, set_, plugin)
+    exp = load_experiments()
+    selected = [exp.row(r) for r in rows] if rows else list(exp.rows)
+    ensure_writable_dir(out)
+    if not rebuild_only:
+        from naf_bench.eval.trials import run_row, summarise
+
+        for row in selected:
+            seeds = list(row.seeds[: trials]) if trials else list(row.seeds)
+            for m in methods:
+                records = run_row(row, m, seeds, cfg, out, resume=True, workers=workers, device=device, log=typer.echo)
+                typer.echo(f"{m:>9} | {row.name}: {summarise(records)}")
+    for path in write_tables(exp, out):
+        typer.echo(f"wrote {path}")
+
+
+@app.command("ablate")
+def ablate_cmd(
+    trials: Optional[int] = typer.Option(None, "--trials", help="Evaluation scenes (default: the ablation's 10)."),
+    counts: Optional[List[int]] = typer.Option(None, "--scenes", help="Numbers of pre-training scenes (default: 1 2 3 4 6)."),
+    out: Path = typer.Option(Path("results"), "--out", help="Results folder: records in OUT/ablation/records/."),
+    backbone: Optional[str] = typer.Option(None, "--backbone", help="Feature backbone (default: synthetic)."),
+    device: str = typer.Option("cpu", "--device", help="Torch device: cpu or cuda."),
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """NAF with 1..N pre-training scenes, with and without the demo scene (paper Fig. 6): table and figure."""
+    from naf_bench.eval.ablation import run_ablation
+    from naf_bench.io import ensure_writable_dir
+
+    cfg = _trial_setup("naf", backbone, device, set_, None)
+    ensure_writable_dir(out)
+    for path in run_ablation(cfg, out, trials=trials, counts=counts, device=device, log=typer.echo):
+        typer.echo(f"wrote {path}")
 
 
 def main(argv: Optional[List[str]] = None) -> int:

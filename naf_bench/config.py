@@ -21,6 +21,8 @@ from naf_bench.errors import NafBenchError
 from naf_bench.features.config import FeatureConfig
 from naf_bench.fields.config import FieldsConfig
 from naf_bench.hand.config import HandConfig
+from naf_bench.optim.config import OptimConfig, SynthesisConfig
+from naf_bench.sim.lift_config import LiftConfig
 from naf_bench.sim.robot_config import RobotConfig
 
 
@@ -135,6 +137,12 @@ class BenchConfig:
     """The UR10e + Shadow Hand: placement, gains, wrist lock, arm IK."""
     hand: HandConfig = field(default_factory=HandConfig)
     """The torch hand model: query points, self-penetration keypoints, pose energy."""
+    lift: LiftConfig = field(default_factory=LiftConfig)
+    """The lift-test protocol and its success thresholds."""
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    """Grasp-transfer optimisation (paper Eq. 6-7)."""
+    synthesis: SynthesisConfig = field(default_factory=SynthesisConfig)
+    """Demo-grasp synthesis against the object's geometry."""
 
 
 @lru_cache(maxsize=None)

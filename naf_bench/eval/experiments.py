@@ -61,9 +61,28 @@ class Ablation:
 
 
 @dataclass(frozen=True)
+class DemoSpec:
+    """A one-shot demo to synthesise: a task's scene, its target object and the parts the grasp must touch."""
+
+    name: str
+    task: str
+    seed: int
+    target_parts: tuple[str, ...]
+    target: str | None = None
+    """The object to grasp; None means the task scene's target."""
+
+
+@dataclass(frozen=True)
 class Experiments:
     rows: tuple[Row, ...]
     ablation: Ablation
+    demos: tuple[DemoSpec, ...] = ()
+
+    def demo(self, name: str) -> DemoSpec:
+        for d in self.demos:
+            if d.name == name:
+                return d
+        raise NafBenchError(f"unknown demo {name!r}; valid demos: {', '.join(d.name for d in self.demos)}")
 
     def row(self, name: str) -> Row:
         for r in self.rows:
@@ -123,7 +142,23 @@ def parse_experiments(data: dict, source: str) -> Experiments:
     )
     if max(ablation.scene_counts) > len(ablation.pretrain_pool):
         raise NafBenchError(f"{where}: scene_counts exceed the {len(ablation.pretrain_pool)} scenes of pretrain_pool")
-    return Experiments(tuple(rows), ablation)
+    demos = []
+    for i, raw in enumerate(data.get("demo", [])):
+        where = f"{source}: demo {i + 1}"
+        name = _field(raw, "name", str, where)
+        where = f"{source}: demo {name!r}"
+        parts = _field(raw, "target_parts", list, where)
+        if not parts or not all(isinstance(p, str) for p in parts):
+            raise NafBenchError(f"{where}: field 'target_parts' must be a non-empty list of part names")
+        target = raw.get("target")
+        if target is not None and not isinstance(target, str):
+            raise NafBenchError(f"{where}: field 'target' must be str")
+        demos.append(DemoSpec(name, _field(raw, "task", str, where), _field(raw, "seed", int, where), tuple(parts), target))
+    known = {d.name for d in demos}
+    for r in rows:
+        if demos and r.demo not in known:
+            raise NafBenchError(f"{source}: row {r.name!r} uses demo {r.demo!r}, which no [[demo]] defines")
+    return Experiments(tuple(rows), ablation, tuple(demos))
 
 
 def load_experiments(path: Path | None = None) -> Experiments:

@@ -48,3 +48,14 @@ def yaw_quat(yaw_rad: float) -> np.ndarray:
 def transform_points(points: np.ndarray, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     """Apply x -> R x + t to an (N, 3) array."""
     return points @ rotation.T + translation
+
+
+def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points uniform over a triangle mesh's area, and the face each lies on."""
+    tri = np.asarray(vertices, dtype=np.float64)[faces]
+    areas = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) / 2
+    face = rng.choice(len(faces), size=n, p=areas / areas.sum())
+    r1, r2 = rng.random(n), rng.random(n)
+    s = np.sqrt(r1)
+    weights = np.stack([1 - s, s * (1 - r2), s * r2], axis=1)
+    return (tri[face] * weights[:, :, None]).sum(axis=1), face

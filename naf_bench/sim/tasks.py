@@ -90,14 +90,15 @@ class PrimitivesTask(Task):
             radius = 0.12 + rng.uniform(-0.02, 0.02)
             xy = radius * np.array([np.cos(ang), np.sin(ang)])
             pos = (float(xy[0]), float(xy[1]), float(-obj.min_z + 0.002))
-            placed.append(PlacedObject(obj, pos, tuple(yaw_quat(rng.uniform(0, 2 * np.pi))), role="distractor"))
-        return Scene(self.name, tuple(placed), target=None, segmentation="ransac")
+            role = "target" if obj.name == "cylinder" else "distractor"
+            placed.append(PlacedObject(obj, pos, tuple(yaw_quat(rng.uniform(0, 2 * np.pi))), role=role))
+        return Scene(self.name, tuple(placed), target="cylinder", segmentation="ransac")
 
 
 register_task(
     PrimitivesTask(
         name="primitives",
-        description="A box, a sphere and a cylinder on the table: the sensing pipeline's smoke scene.",
+        description="A box, a sphere and a cylinder (the target) on the table: the pipeline's smoke scene.",
         randomisation="Yaw of each object uniform in [0, 2 pi); the three sit about 12 +- 2 cm from the centre at random azimuth.",
         success="None: a sensing-only task.",
     )

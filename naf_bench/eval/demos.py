@@ -1,0 +1,201 @@
+"""The one-shot demos: synthesis (``naf-bench make-demos``), storage in ``tasks/demos/``, and replay (``naf-bench lift``).
+
+A demo is found, never typed in: hands are optimised against the demo
+object's geometry (:mod:`naf_bench.optim.synthesis`) and the candidates are
+executed by the lift test, lowest energy first, until one succeeds on the
+demo's own scene. Only a grasp that passed is written, with the record of the
+lift that passed it.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from naf_bench.config import BenchConfig
+from naf_bench.errors import NafBenchError
+from naf_bench.eval.experiments import DemoSpec, load_experiments, tasks_dir
+from naf_bench.eval.records import software_versions
+from naf_bench.io import atomic_write_bytes, atomic_write_json
+from naf_bench.objects.parts import PART_NAMES
+from naf_bench.sim.geometry import sample_surface
+from naf_bench.sim.lift import Grasp, LiftResult, LiftTest
+from naf_bench.sim.scenes import object_surface_world
+from naf_bench.sim.sensing import seed_streams
+from naf_bench.sim.tasks import TASKS
+from naf_bench.sim.world import Scene
+
+DEMO_DIR = tasks_dir() / "demos"
+"""Where the synthesised demos are committed."""
+
+
+@dataclass(frozen=True)
+class Demo:
+    """A stored demo: its scene (task, seed), target object and parts, and the grasp that passed the lift test."""
+
+    name: str
+    task: str
+    seed: int
+    target: str
+    target_parts: tuple[str, ...]
+    grasp: Grasp
+    data: dict
+    """The whole stored record (synthesis energies, the lift measures)."""
+
+
+def demo_scene(task_name: str, seed: int) -> Scene:
+    """The settled scene of ``task_name`` with ``seed``: the same stream :func:`naf_bench.sim.sensing.observe` uses."""
+    return TASKS.get(task_name).sample_scene(seed_streams(seed, 3)[0])
+
+
+def demo_path(name: str, folder: Path = DEMO_DIR) -> Path:
+    return Path(folder) / f"{name}.json"
+
+
+def load_demo(name: str, folder: Path = DEMO_DIR) -> Demo:
+    """A committed demo; a missing one names the valid demos and how to make it."""
+    spec = load_experiments().demo(name)
+    path = demo_path(name, folder)
+    if not path.is_file():
+        raise NafBenchError(f"demo {name!r} has not been synthesised ({path} is missing): run `naf-bench make-demos --only {name}`")
+    try:
+        data = json.loads(path.read_text())
+        grasp = Grasp.from_dict(data["grasp"])
+        return Demo(data["name"], data["task"], int(data["seed"]), data["target"], tuple(data["target_parts"]), grasp, data)
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise NafBenchError(f"demo file {path} is malformed ({exc}); regenerate it with `naf-bench make-demos --only {spec.name}`") from None
+
+
+def _target_name(spec: DemoSpec, scene: Scene) -> str:
+    target = spec.target or scene.target
+    if target is None:
+        raise NafBenchError(f"demo {spec.name!r}: task {spec.task!r} has no target object; set `target` in its [[demo]] entry")
+    return target
+
+
+def _surface_points(lift: LiftTest, target: str, parts: tuple[str, ...], rng: np.random.Generator):
+    """Points on the target part(s) and on every object's surface (for penetration), world frame."""
+    verts, faces, ids = object_surface_world(lift.world, target)
+    wanted = np.isin(ids, [PART_NAMES.index(p) for p in parts])
+    if not wanted.any():
+        raise NafBenchError(f"object {target!r} has no part {', '.join(parts)}")
+    part_pts, _ = sample_surface(verts, faces[wanted], 3000, rng)
+    all_pts = [sample_surface(verts, faces, 3000, rng)[0]]
+    for placed in lift.scene.objects:
+        if placed.model.name != target:
+            v, f, _ = object_surface_world(lift.world, placed.model.name)
+            all_pts.append(sample_surface(v, f, 1500, rng)[0])
+    return part_pts, np.concatenate(all_pts)
+
+
+def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None] = print) -> tuple[dict | None, LiftTest]:
+    """Search for a grasp on the demo's part that passes the lift test; the stored record, or None."""
+    from naf_bench.hand.model import hand_model_for
+    from naf_bench.optim.synthesis import synthesise_candidates
+
+    syn_cfg = cfg.synthesis
+    scene = demo_scene(spec.task, spec.seed)
+    target = _target_name(spec, scene)
+    lift = LiftTest(scene, target, spec.target_parts, cfg)
+    rng = np.random.default_rng(spec.seed)
+    part_pts, all_pts = _surface_points(lift, target, spec.target_parts, rng)
+    hand = hand_model_for(cfg)
+    generator = torch.Generator().manual_seed(spec.seed)
+    tried = []
+    for round_index in range(syn_cfg.rounds):
+        t0 = time.perf_counter()
+        candidates = synthesise_candidates(hand, part_pts, all_pts, syn_cfg, generator)
+        log(f"  {spec.name}: round {round_index + 1}: optimised {len(candidates)} hands in {time.perf_counter() - t0:.1f} s")
+        for k, cand in enumerate(candidates[: syn_cfg.candidates_per_round]):
+            grasp = Grasp(cand.position, cand.rotation, cand.joints)
+            result = lift.run(grasp)
+            tried.append(result.outcome)
+            log(f"    candidate {k + 1}: energy {cand.energy:.4f} -> {result.outcome} {result.reason}")
+            if result.success:
+                record = {
+                    "name": spec.name,
+                    "task": spec.task,
+                    "seed": spec.seed,
+                    "target": target,
+                    "target_parts": list(spec.target_parts),
+                    "grasp": grasp.to_dict(),
+                    "synthesis": {"round": round_index + 1, "candidate": k + 1, "energy": cand.energy, "terms": cand.terms,
+                                  "outcomes_tried": tried},
+                    "lift": result.to_dict(),
+                    "versions": software_versions(),
+                }
+                return record, lift
+    return None, lift
+
+
+def demo_picture(lift: LiftTest, grasp: Grasp, title: str) -> bytes:
+    """Two panels: the grasp pose (placed kinematically) and the end of the hold (after a fresh lift test)."""
+    from naf_bench.sim.robot import render_free_camera
+    from naf_bench.viz import _figure, figure_png_bytes
+
+    target_pos = lift.world.data.xpos[lift.world.model.body(lift.target).id].copy()
+    panels = []
+    lift.pose_kinematically(grasp)
+    panels.append(("grasp pose", render_free_camera(lift.world.model, lift.world.data, lookat=target_pos, distance_m=0.7,
+                                                    azimuth_deg=60, elevation_deg=-35, width_px=480, height_px=400)))
+    result = lift.run(grasp)
+    end = lift.world.data.xpos[lift.world.model.body(lift.target).id].copy()
+    panels.append((f"after lift and hold: {result.outcome}", render_free_camera(
+        lift.world.model, lift.world.data, lookat=end, distance_m=0.8, azimuth_deg=60, elevation_deg=-20, width_px=480, height_px=400)))
+    plt = _figure()
+    fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.3), dpi=100)
+    for ax, (name, image) in zip(axes, panels):
+        ax.imshow(image)
+        ax.set_title(name, fontsize=10)
+        ax.axis("off")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return figure_png_bytes(fig)
+
+
+def make_demos(names: list[str] | None, cfg: BenchConfig, folder: Path = DEMO_DIR, log: Callable[[str], None] = print) -> dict[str, bool]:
+    """Synthesise the named demos (default: all) and write ``<name>.json`` and ``<name>.png``; name -> found."""
+    experiments = load_experiments()
+    specs = [experiments.demo(n) for n in names] if names else list(experiments.demos)
+    for spec in specs:  # validate every task before the slow work
+        TASKS.get(spec.task)
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    found = {}
+    for spec in specs:
+        log(f"demo {spec.name}: task {spec.task} seed {spec.seed}, parts {', '.join(spec.target_parts)}")
+        record, lift = synthesise_demo(spec, cfg, log)
+        found[spec.name] = record is not None
+        if record is None:
+            log(f"  {spec.name}: no candidate passed the lift test; nothing written")
+            continue
+        atomic_write_json(demo_path(spec.name, folder), record)
+        grasp = Grasp.from_dict(record["grasp"])
+        atomic_write_bytes(Path(folder) / f"{spec.name}.png", demo_picture(lift, grasp, f"demo {spec.name}: {', '.join(spec.target_parts)}"))
+        log(f"  {spec.name}: passed; wrote {demo_path(spec.name, folder)}")
+    return found
+
+
+def replay_demo(name: str, cfg: BenchConfig, seed: int | None = None, record_path: Path | None = None) -> LiftResult:
+    """Execute a stored demo grasp in its scene (or the scene of another ``seed``); optionally record it as MCAP."""
+    from naf_bench.eval.recording import TrialRecording
+    from naf_bench.hand.constants import HAND_JOINTS
+    from naf_bench.sim.robot import ARM_JOINTS
+
+    demo = load_demo(name)
+    scene = demo_scene(demo.task, demo.seed if seed is None else seed)
+    lift = LiftTest(scene, demo.target, demo.target_parts, cfg)
+    recording = TrialRecording(joint_names=list(ARM_JOINTS + HAND_JOINTS)) if record_path is not None else None
+    result = lift.run(demo.grasp, recording=recording)
+    if recording is not None:
+        from naf_bench.sim.sensing import observe
+
+        obs = observe(TASKS.get(demo.task), demo.seed if seed is None else seed, cfg)
+        recording.cloud_points, recording.cloud_colors = obs.cloud.points, obs.cloud.colors
+        recording.write(record_path)
+    return result

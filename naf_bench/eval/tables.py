@@ -1,0 +1,180 @@
+"""The paper's success tables and the ablation, rebuilt from per-trial records alone.
+
+``results/tables/<table>.md`` and ``.tex`` hold, for each row, each method's
+successes out of its trials with a Wilson 95% interval, the paper's
+real-robot count beside it, and the backbone, seeds and versions that
+produced the records. Nothing here runs a trial.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from naf_bench.eval.experiments import TABLES, Experiments
+from naf_bench.eval.metrics import wilson_interval
+from naf_bench.eval.records import load_records
+from naf_bench.io import atomic_write_bytes
+
+METHOD_ORDER = ("naf", "sparsedff", "dff")
+METHOD_LABEL = {"naf": "NAF", "sparsedff": "SparseDFF", "dff": "DFF"}
+
+
+def _cell(records: list[dict]) -> tuple[int, int, str]:
+    n = len(records)
+    k = sum(1 for r in records if r.get("success"))
+    if n == 0:
+        return 0, 0, "not run"
+    lo, hi = wilson_interval(k, n)
+    return k, n, f"{k}/{n} [{lo:.2f}, {hi:.2f}]"
+
+
+def group_records(records: list[dict]) -> dict[tuple[str, str], list[dict]]:
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for r in records:
+        if "outcome" in r:  # ablation records carry no lift outcome
+            groups[(r["row"], r["method"])].append(r)
+    return groups
+
+
+def provenance(records: list[dict]) -> list[str]:
+    """What produced the records: backbones, versions, commits, config hashes, seeds."""
+    def values(key, sub=None):
+        out = Counter()
+        for r in records:
+            v = r.get(key) if sub is None else r.get(key, {}).get(sub)
+            out[str(v)] += 1
+        return ", ".join(f"{k} ({c})" for k, c in sorted(out.items()))
+
+    seeds = sorted({r["seed"] for r in records})
+    return [
+        f"trials: {len(records)}; seeds: {seeds[0] if seeds else '-'}..{seeds[-1] if seeds else '-'}",
+        f"backbone: {values('backbone')}",
+        f"naf-bench: {values('versions', 'naf_bench')}; git commit: {values('versions', 'git_commit')}",
+        f"mujoco: {values('versions', 'mujoco')}; torch: {values('versions', 'torch')}",
+        f"config hash: {values('config_hash')}",
+    ]
+
+
+def table_rows(experiments: Experiments, table: str, groups) -> list[dict]:
+    rows = []
+    for row in experiments.rows:
+        if row.table != table:
+            continue
+        entry = {"row": row, "cells": {}}
+        for m in METHOD_ORDER:
+            entry["cells"][m] = _cell(groups.get((row.name, m), []))
+        rows.append(entry)
+    return rows
+
+
+def markdown_table(experiments: Experiments, table: str, groups, records: list[dict]) -> str:
+    lines = [f"# {table.capitalize()} table: simulated lift tests (ours) beside the paper's real robot",
+             "",
+             "Each cell: successes / trials [Wilson 95% interval] in naf-bench; *paper* = the paper's real-robot count out of 10.",
+             "",
+             "| pre-train | demo | test | " + " | ".join(f"{METHOD_LABEL[m]} (ours) | {METHOD_LABEL[m]} (paper)" for m in METHOD_ORDER) + " |",
+             "|---|---|---|" + "---|---|" * len(METHOD_ORDER)]
+    for entry in table_rows(experiments, table, groups):
+        row = entry["row"]
+        pre = ", ".join(str(r) for r in row.pretrain)
+        cells = " | ".join(f"{entry['cells'][m][2]} | {row.paper.get(m, '-')}/10" for m in METHOD_ORDER)
+        lines.append(f"| {pre} | {row.demo} | {row.test} | {cells} |")
+    mine = [r for r in records if any(r["row"] == row.name for row in experiments.rows if row.table == table)]
+    outcomes = Counter((r["method"], r["outcome"]) for r in mine)
+    if outcomes:
+        lines += ["", "Outcomes of every trial of this table:", ""]
+        for m in METHOD_ORDER:
+            parts = [f"{o} {c}" for (mm, o), c in sorted(outcomes.items()) if mm == m]
+            if parts:
+                lines.append(f"- {METHOD_LABEL[m]}: " + ", ".join(parts))
+    lines += ["", "Produced by `naf-bench tables` from the per-trial records in `results/records/`:", ""]
+    lines += [f"- {p}" for p in provenance(mine)] if mine else ["- no records yet"]
+    return "\n".join(lines) + "\n"
+
+
+def latex_table(experiments: Experiments, table: str, groups) -> str:
+    def esc(s: str) -> str:
+        return s.replace("_", r"\_").replace("->", r"$\to$")
+
+    cols = "lll" + "rr" * len(METHOD_ORDER)
+    lines = [r"\begin{tabular}{" + cols + "}", r"\toprule",
+             "Pre-train & Demo & Test & " + " & ".join(f"{METHOD_LABEL[m]} & paper" for m in METHOD_ORDER) + r" \\",
+             r"\midrule"]
+    for entry in table_rows(experiments, table, groups):
+        row = entry["row"]
+        pre = esc(", ".join(str(r) for r in row.pretrain))
+        cells = " & ".join(f"{entry['cells'][m][0]}/{entry['cells'][m][1]} & {row.paper.get(m, '-')}/10" for m in METHOD_ORDER)
+        lines.append(f"{pre} & {esc(row.demo)} & {esc(row.test)} & {cells} " + r"\\")
+    lines += [r"\bottomrule", r"\end{tabular}"]
+    return "\n".join(lines) + "\n"
+
+
+def write_tables(experiments: Experiments, results: Path) -> list[Path]:
+    """Rebuild every table under ``results/tables`` from ``results/records``; the paths written."""
+    records = load_records(results)
+    groups = group_records(records)
+    out = Path(results) / "tables"
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for table in TABLES:
+        for suffix, text in ((".md", markdown_table(experiments, table, groups, records)), (".tex", latex_table(experiments, table, groups))):
+            path = out / f"{table}{suffix}"
+            atomic_write_bytes(path, text.encode())
+            written.append(path)
+    return written
+
+
+# -- the ablation --------------------------------------------------------------------
+
+
+def ablation_summary(records: list[dict]) -> dict[tuple[int, bool], list[float]]:
+    """Mean query-to-target distances (m) by (number of pre-training scenes, demo scene included)."""
+    out: dict[tuple[int, bool], list[float]] = defaultdict(list)
+    for r in records:
+        if r.get("ablation") and r.get("query_to_target_part_m") is not None:
+            out[(r["ablation"]["scenes"], r["ablation"]["with_demo_scene"])].append(r["query_to_target_part_m"])
+    return out
+
+
+def write_ablation(results: Path, records: list[dict]) -> list[Path]:
+    """``results/tables/ablation.md`` and ``results/figures/ablation.png`` from ablation records."""
+    from naf_bench.viz import _figure, figure_png_bytes
+
+    summary = ablation_summary(records)
+    counts = sorted({k for k, _ in summary})
+    lines = ["# Ablation: number of NAF pre-training scenes (paper Fig. 6)", "",
+             "Mean distance (cm) from the optimised hand's query points to the demo's target part (the monkey's right arm) "
+             "in the test cloud, over the evaluation scenes (mean +- standard deviation; lower is better).", "",
+             "| pre-training scenes | without the demo scene | with the demo scene |", "|---|---|---|"]
+    for k in counts:
+        cells = []
+        for with_demo in (False, True):
+            v = summary.get((k, with_demo), [])
+            cells.append(f"{100 * np.mean(v):.1f} +- {100 * np.std(v):.1f} (n={len(v)})" if v else "not run")
+        lines.append(f"| {k} | {cells[0]} | {cells[1]} |")
+    lines += ["", "Produced by `naf-bench ablate` from `results/ablation/records/`.", ""]
+    lines += [f"- {p}" for p in provenance(records)] if records else []
+    tables = Path(results) / "tables"
+    tables.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(tables / "ablation.md", ("\n".join(lines) + "\n").encode())
+
+    plt = _figure()
+    fig, ax = plt.subplots(figsize=(5.5, 3.4), dpi=110)
+    for with_demo, colour, label in ((False, "#4c72b0", "demo scene not in pre-training"), (True, "#dd8452", "demo scene in pre-training")):
+        xs = [k for k in counts if summary.get((k, with_demo))]
+        if xs:
+            means = [100 * np.mean(summary[(k, with_demo)]) for k in xs]
+            stds = [100 * np.std(summary[(k, with_demo)]) for k in xs]
+            ax.errorbar(xs, means, yerr=stds, marker="o", capsize=3, color=colour, label=label)
+    ax.set_xlabel("number of pre-training scenes")
+    ax.set_ylabel("query points to target part (cm)")
+    ax.set_title("NAF pre-training ablation (monkey right arm)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    figures = Path(results) / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(figures / "ablation.png", figure_png_bytes(fig))
+    return [tables / "ablation.md", figures / "ablation.png"]

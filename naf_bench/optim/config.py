@@ -1,0 +1,78 @@
+"""Settings of the hand optimisers: grasp transfer (paper Eq. 6-7) and demo synthesis."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class OptimConfig:
+    """Grasp-transfer optimisation (paper Eq. 6-7; SparseDFF's public code for the schedule)."""
+
+    restarts: int = 10
+    """Random initialisations optimised in parallel (SparseDFF: 10)."""
+    steps: int = 300
+    """Adam steps."""
+    lr: float = 0.01
+    """Adam learning rate at the start of the cosine schedule."""
+    w_pen: float = 0.1
+    """Weight of E_pen (summed depth in m of scene points inside the hand)."""
+    w_spen: float = 0.01
+    """Weight of E_spen (self-penetration of hand keypoints, m)."""
+    w_pose: float = 0.01
+    """Weight of E_pose (raw joint parameters beyond the soft limits)."""
+    init_distance_m: float = 0.15
+    """Distance of the initial palm from the cloud's centre (m)."""
+    init_cone_deg: float = 50.0
+    """Initial approach directions lie within this angle of the preferred one (degrees)."""
+    init_elevation_deg: float = 45.0
+    """Elevation above the horizontal of the preferred approach direction, which comes from -x (degrees)."""
+    init_joint_noise: float = 0.3
+    """Standard deviation of the initial raw joint parameters around the start posture."""
+    init_joint_margin: float = 0.2
+    """The start posture is the flat hand with every joint kept at least this fraction of its range from its limits,
+    where the sigmoid still passes gradients (at a limit it is flat and the finger could not move)."""
+    joint_lr_scale: float = 1.0
+    """Learning rate of the joint parameters relative to ``lr`` (1 = the paper's single rate)."""
+    pen_points: int = 3000
+    """Scene points used for E_pen (a deterministic subsample of the cloud)."""
+    trajectory_every: int = 10
+    """Keep the hand parameters every this many steps for pictures."""
+
+
+@dataclass(frozen=True)
+class SynthesisConfig:
+    """Demo-grasp synthesis against the object's geometry."""
+
+    restarts: int = 16
+    """Hands optimised in parallel per round."""
+    steps: int = 250
+    """Adam steps per round."""
+    lr: float = 0.01
+    """Adam learning rate at the start of the cosine schedule."""
+    joint_lr_scale: float = 5.0
+    """Joint learning rate relative to ``lr``: fingers must curl a long way from the start posture."""
+    rounds: int = 4
+    """Rounds of optimisation (each from new random starts) before giving up."""
+    candidates_per_round: int = 16
+    """Lowest-energy hands of a round executed by the lift test (unreachable ones cost only an IK query)."""
+    w_contact: float = 1.0
+    """Weight of the fingertip/palm-to-part distance (m)."""
+    w_pen: float = 1.0
+    """Weight of the object penetration energy (summed depth, m)."""
+    w_table: float = 1.0
+    """Weight of the table penetration energy (summed depth, m)."""
+    w_spen: float = 0.05
+    """Weight of the self-penetration energy."""
+    w_pose: float = 0.01
+    """Weight of the pose energy."""
+    table_clearance_m: float = 0.015
+    """Hand query points should stay this far above the table top (m)."""
+    init_distance_m: float = 0.12
+    """Initial palm distance from the target part's centre (m)."""
+    init_cone_deg: float = 40.0
+    """Initial approach directions within this angle of the preferred one (degrees)."""
+    init_elevation_deg: float = 65.0
+    """Elevation of the preferred approach, which comes from -x (degrees)."""
+    object_points: int = 3000
+    """Object surface points used for the penetration energy."""

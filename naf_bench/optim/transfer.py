@@ -1,0 +1,216 @@
+"""Gradient-based hand optimisation (paper Eq. 6-7, SparseDFF's schedule).
+
+A batch of hands (one per random initialisation) is optimised in parallel
+with Adam and a cosine learning-rate schedule; the lowest final energy wins.
+:func:`optimise_hands` is generic over the energy; :func:`transfer_grasp` is
+the paper's feature-matching energy
+
+    E(beta) + w_pen E_pen + w_spen E_spen + w_pose E_pose,
+
+with ``E(beta)`` the L1 difference between the field's features at the
+hand's query points and the demo hand's, *averaged* over query points and
+channels (the paper writes the plain L1 norm; averaging only rescales it, and
+makes the weights 0.1 / 0.01 / 0.01 act on E_pen and E_spen in metres the
+same way whatever the feature width C), E_pen over the scene cloud, E_spen
+and E_pose from :mod:`naf_bench.hand.energies`.
+
+Initialisation: the palm is put ``init_distance_m`` from the scene cloud's
+centre along a random direction within ``init_cone_deg`` of the preferred
+approach (from the arm's side, -x, and above: the UR10e stands beyond the
+table's -x edge), the palm normal (palm -y) facing the centre, a random roll
+about it, and the fingers near flat with a little noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import torch
+
+from naf_bench.hand.energies import penetration_energy, pose_energy, self_penetration_energy
+from naf_bench.hand.model import HandModel, HandState
+from naf_bench.optim.config import OptimConfig
+
+
+@dataclass
+class OptimResult:
+    """The winning hand and what the optimisation did."""
+
+    params: torch.Tensor
+    """(31,) parameters of the lowest-energy hand."""
+    position: np.ndarray
+    """Palm position, world frame (m)."""
+    rotation: np.ndarray
+    """Palm rotation matrix, world frame."""
+    joints: np.ndarray
+    """22 joint angles (rad), order HAND_JOINTS."""
+    energy: float
+    """Final total energy of the winner."""
+    terms: dict[str, float]
+    """Final energy terms of the winner."""
+    restart_energies: list[float]
+    """Final total energy of every restart."""
+    best_restart: int
+    trajectory: list[np.ndarray] = field(default_factory=list)
+    """(restarts, 31) parameters every ``trajectory_every`` steps."""
+    energy_history: list[list[float]] = field(default_factory=list)
+    """Total energy of every restart every ``trajectory_every`` steps."""
+
+
+def _rotation_facing(direction: torch.Tensor, roll: torch.Tensor) -> torch.Tensor:
+    """Rotations (B, 3, 3) whose palm normal (-y) points along -direction, rolled by ``roll`` about it."""
+    y = direction / direction.norm(dim=-1, keepdim=True)
+    helper = torch.tensor([0.0, 0.0, 1.0], dtype=y.dtype).expand_as(y)
+    near_vertical = (y * helper).sum(-1).abs() > 0.95
+    helper = torch.where(near_vertical[:, None], torch.tensor([1.0, 0.0, 0.0], dtype=y.dtype).expand_as(y), helper)
+    z0 = torch.linalg.cross(y, helper, dim=-1)
+    z0 = z0 / z0.norm(dim=-1, keepdim=True)
+    x0 = torch.linalg.cross(y, z0, dim=-1)
+    c, s = torch.cos(roll)[:, None], torch.sin(roll)[:, None]
+    z = c * z0 + s * x0
+    x = torch.linalg.cross(y, z, dim=-1)
+    return torch.stack([x, y, z], dim=-1)
+
+
+def sample_directions(n: int, axis: np.ndarray, cone_deg: float, generator: torch.Generator) -> torch.Tensor:
+    """``n`` unit vectors uniform on the spherical cap of half-angle ``cone_deg`` around ``axis``."""
+    axis = torch.as_tensor(axis, dtype=torch.float64)
+    axis = axis / axis.norm()
+    cos_max = math.cos(math.radians(cone_deg))
+    u = torch.rand(n, generator=generator, dtype=torch.float64)
+    phi = 2 * math.pi * torch.rand(n, generator=generator, dtype=torch.float64)
+    cos_t = 1 - u * (1 - cos_max)
+    sin_t = torch.sqrt(1 - cos_t**2)
+    helper = torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64) if abs(float(axis[2])) > 0.9 else torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
+    e1 = torch.linalg.cross(axis, helper)
+    e1 = e1 / e1.norm()
+    e2 = torch.linalg.cross(axis, e1)
+    return cos_t[:, None] * axis + sin_t[:, None] * (torch.cos(phi)[:, None] * e1 + torch.sin(phi)[:, None] * e2)
+
+
+def preferred_approach(elevation_deg: float) -> np.ndarray:
+    """Unit vector from the object towards the palm: from -x (the arm's side), ``elevation_deg`` above horizontal."""
+    e = math.radians(elevation_deg)
+    return np.array([-math.cos(e), 0.0, math.sin(e)])
+
+
+def initial_params(hand: HandModel, centre: np.ndarray, cfg: OptimConfig, generator: torch.Generator, n: int | None = None) -> torch.Tensor:
+    """(n, 31) initial parameters around ``centre`` (world, m); see the module docstring."""
+    n = cfg.restarts if n is None else n
+    dirs = sample_directions(n, preferred_approach(cfg.init_elevation_deg), cfg.init_cone_deg, generator)
+    roll = (torch.rand(n, generator=generator, dtype=torch.float64) - 0.5) * math.pi  # fingers within +-90 deg of "up the approach"
+    rot = _rotation_facing(dirs, roll)
+    pos = torch.as_tensor(np.asarray(centre, dtype=np.float64))[None] + cfg.init_distance_m * dirs
+    lo, hi = hand.lower.double(), hand.upper.double()
+    flat_fraction = ((0.0 - lo) / (hi - lo)).clamp(cfg.init_joint_margin, 1 - cfg.init_joint_margin)
+    start = (lo + (hi - lo) * flat_fraction).expand(n, -1)
+    params = hand.pack(pos, rot, start).double()
+    params[:, 9:] += cfg.init_joint_noise * torch.randn(n, params.shape[1] - 9, generator=generator, dtype=torch.float64)
+    return params.to(hand.dtype)
+
+
+def physics_terms(hand: HandModel, state: HandState, scene_points: torch.Tensor, cfg: OptimConfig) -> dict[str, torch.Tensor]:
+    """The physical energies (B,) of the paper's Eq. 7, unweighted."""
+    return {
+        "pen": penetration_energy(hand, state, scene_points),
+        "spen": self_penetration_energy(hand, state),
+        "pose": pose_energy(hand, state),
+    }
+
+
+def subsample(points: np.ndarray, n: int) -> np.ndarray:
+    """A deterministic, evenly spread subsample of at most ``n`` points (every k-th)."""
+    if len(points) <= n:
+        return points
+    return points[np.linspace(0, len(points) - 1, n).astype(np.int64)]
+
+
+EnergyFn = Callable[[HandState], tuple[torch.Tensor, dict[str, torch.Tensor]]]
+"""hand state -> (total energy (B,), named terms (B,) each)."""
+
+
+def optimise_hands(hand: HandModel, init: torch.Tensor, energy_fn: EnergyFn, cfg: OptimConfig) -> OptimResult:
+    """Adam with a cosine schedule on a batch of hands; the lowest final energy wins."""
+    # pose and joints are separate leaves so the joints can have their own learning rate
+    # (Adam is invariant to gradient scale: only the rate changes the step).
+    pose = init[:, :9].clone().detach().requires_grad_(True)
+    raw_joints = init[:, 9:].clone().detach().requires_grad_(True)
+    opt = torch.optim.Adam([{"params": [pose], "lr": cfg.lr}, {"params": [raw_joints], "lr": cfg.lr * cfg.joint_lr_scale}])
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(cfg.steps, 1))
+    trajectory, history = [], []
+    for step in range(cfg.steps):
+        opt.zero_grad(set_to_none=True)
+        params = torch.cat([pose, raw_joints], dim=1)
+        total, _ = energy_fn(hand.forward(params))
+        if step % cfg.trajectory_every == 0:
+            trajectory.append(params.detach().cpu().numpy().copy())
+            history.append(total.detach().cpu().tolist())
+        total.sum().backward()
+        with torch.no_grad():  # a non-finite gradient (e.g. a degenerate rotation) must not poison the batch
+            for leaf in (pose, raw_joints):
+                leaf.grad = torch.nan_to_num(leaf.grad, nan=0.0, posinf=0.0, neginf=0.0)
+        opt.step()
+        sched.step()
+    params = torch.cat([pose, raw_joints], dim=1).detach()
+    with torch.no_grad():
+        state = hand.forward(params)
+        total, terms = energy_fn(state)
+        total = torch.nan_to_num(total, nan=float("inf"))
+    trajectory.append(params.detach().cpu().numpy().copy())
+    history.append(total.cpu().tolist())
+    best = int(torch.argmin(total))
+    pos, rot, joints = hand.unpack(params.detach()[best: best + 1])
+    return OptimResult(
+        params=params.detach()[best].clone(),
+        position=pos[0].double().cpu().numpy(),
+        rotation=_orthonormal(rot[0].double().cpu().numpy()),
+        joints=joints[0].double().cpu().numpy(),
+        energy=float(total[best]),
+        terms={k: float(v[best]) for k, v in terms.items()},
+        restart_energies=[float(e) for e in total],
+        best_restart=best,
+        trajectory=trajectory,
+        energy_history=history,
+    )
+
+
+def _orthonormal(r: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(r)
+    return u @ vt
+
+
+FieldFn = Callable[[torch.Tensor], torch.Tensor]
+"""Query points (B, N, 3) -> features (B, N, C), differentiable."""
+
+
+def demo_features(hand: HandModel, demo_field: FieldFn, position, rotation, joints) -> torch.Tensor:
+    """(1, Q, C) features of the demo hand's query points in the demo scene's field."""
+    params = hand.pack(np.asarray(position)[None], np.asarray(rotation)[None], np.asarray(joints)[None])
+    with torch.no_grad():
+        return demo_field(hand.query_points(hand.forward(params)))
+
+
+def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Tensor, scene_points: np.ndarray,
+                   cfg: OptimConfig, generator: torch.Generator) -> OptimResult:
+    """Optimise hands in a test scene so their query-point features match the demo's (paper Eq. 6-7).
+
+    ``field_fn``: the test scene's feature field; ``target_features``: (1, Q, C)
+    from :func:`demo_features`; ``scene_points``: the test scene's cloud (N, 3), world, m.
+    """
+    pen_pts = torch.as_tensor(subsample(np.asarray(scene_points, dtype=np.float32), cfg.pen_points), dtype=hand.dtype)
+    centre = np.asarray(scene_points, dtype=np.float64).mean(axis=0)
+    init = initial_params(hand, centre, cfg, generator)
+    target = target_features.to(hand.dtype)
+
+    def energy(state: HandState):
+        feats = field_fn(hand.query_points(state))
+        e_feat = (feats - target).abs().mean(dim=(-1, -2))
+        terms = physics_terms(hand, state, pen_pts, cfg)
+        terms["feature"] = e_feat
+        total = e_feat + cfg.w_pen * terms["pen"] + cfg.w_spen * terms["spen"] + cfg.w_pose * terms["pose"]
+        return total, terms
+
+    return optimise_hands(hand, init, energy, cfg)

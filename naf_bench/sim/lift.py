@@ -1,0 +1,391 @@
+"""The lift test: execute a grasp with the UR10e and Shadow Hand in physics, and judge it.
+
+Protocol (DESIGN.md section 4, after DexGraspBench's tabletop test plus a hold):
+
+1. IK for the grasp pose of the hand root (palm); unreachable -> ``unreachable``.
+2. Penetration pre-check: with the arm at that solution and the fingers at
+   the grasp joints, the deepest hand-object (or hand-table) contact must be
+   under ``penetration_limit_m``; otherwise ``penetration``.
+3. IK for the pre-grasp: the same orientation, ``pregrasp_offset_m`` back
+   along the approach axis (the palm normal is the palm's -y axis, so back is
+   +y), fingers opened to ``q_pre = (1 - open_fraction) q_grasp``.
+4. The arm starts at the pre-grasp (fingers open) and moves to the grasp with
+   its joint targets interpolated between the two IK solutions (a 10 cm move
+   at a fixed orientation, so the palm path is close to straight).
+5. Close: finger targets from ``q_pre`` to ``q_grasp``; squeeze: on to
+   ``q_squeeze = 2 q_grasp - q_pre`` (the pre-grasp offset mirrored). The
+   finger actuators' ctrlrange equals the joint range, so a squeeze target
+   past a joint limit is clipped there: the record says how much was clipped.
+6. Lift the palm ``lift_height_m`` straight up (IK), then hold ``hold_time_s``.
+
+Success (all measured in physics):
+
+- lift: the target ends at least ``success_height_m`` above its rest height,
+  touches the hand and not the table, and moves less than ``max_drift_m``
+  relative to the palm during the hold;
+- semantic: most hand-target contacts (counted over the squeeze and the hold)
+  lie on the demo's target parts; a contact's part is that of the nearest
+  labelled face of the object's surface;
+- trial success = lift and semantic.
+
+Outcomes: success, slipped, dropped, missed, wrong_part, unreachable,
+penetration, sim_error (a physics blow-up is an outcome, never a crash).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import mujoco
+import numpy as np
+from scipy.spatial import cKDTree
+
+from naf_bench.config import BenchConfig
+from naf_bench.errors import NafBenchError
+from naf_bench.hand.constants import HAND_JOINTS, PREFIX
+from naf_bench.objects.library import labelled_mesh
+from naf_bench.objects.parts import PART_NAMES
+from naf_bench.sim.arm_ik import ArmIK
+from naf_bench.sim.lift_config import LiftConfig
+from naf_bench.sim.robot import ARM_JOINTS, RobotIndex, robot_attacher
+from naf_bench.sim.robot_config import RobotConfig
+from naf_bench.sim.world import Scene, SimulationError, World, build_world
+
+OUTCOMES = ("success", "slipped", "dropped", "missed", "wrong_part", "unreachable", "penetration", "sim_error")
+"""Every outcome a trial can end in."""
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """A hand pose: the hand root (palm) in the world and the 22 finger joints (order HAND_JOINTS)."""
+
+    position: np.ndarray
+    """Palm position in the world frame (m)."""
+    rotation: np.ndarray
+    """Palm orientation, 3x3 rotation matrix (palm axes in the world frame)."""
+    joints: np.ndarray
+    """22 finger joint angles (rad), order :data:`naf_bench.hand.constants.HAND_JOINTS`."""
+
+    def __post_init__(self):
+        for name, shape in (("position", (3,)), ("rotation", (3, 3)), ("joints", (len(HAND_JOINTS),))):
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if value.shape != shape or not np.all(np.isfinite(value)):
+                raise NafBenchError(f"grasp {name} must be {shape} finite numbers, got shape {value.shape}")
+            object.__setattr__(self, name, value)
+        r = self.rotation
+        if np.abs(r.T @ r - np.eye(3)).max() > 1e-5 or np.linalg.det(r) < 0:
+            raise NafBenchError("grasp rotation is not a rotation matrix")
+
+    def to_dict(self) -> dict:
+        return {"position": self.position.tolist(), "rotation": self.rotation.tolist(), "joints": self.joints.tolist(),
+                "joint_names": list(HAND_JOINTS)}
+
+    @staticmethod
+    def from_dict(data: dict) -> "Grasp":
+        try:
+            return Grasp(np.asarray(data["position"]), np.asarray(data["rotation"]), np.asarray(data["joints"]))
+        except KeyError as exc:
+            raise NafBenchError(f"grasp is missing field {exc.args[0]!r} (needs position, rotation, joints)") from None
+
+    def pregrasp_position(self, offset_m: float) -> np.ndarray:
+        """Palm position ``offset_m`` back along the approach axis (palm +y, away from the palm normal)."""
+        return self.position + offset_m * self.rotation[:, 1]
+
+
+@dataclass
+class LiftResult:
+    """What one lift test measured. ``to_dict`` gives the record's JSON form."""
+
+    outcome: str
+    lift_success: bool = False
+    semantic_success: bool = False
+    success: bool = False
+    reason: str = ""
+    measures: dict = field(default_factory=dict)
+    timings_s: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class _PartLookup:
+    """Part of the nearest labelled surface point of an object, in the object frame."""
+
+    def __init__(self, model):
+        verts, faces, ids = labelled_mesh(model)
+        tri = verts[faces]
+        # face centroids and the three vertices of each face carry its label
+        points = np.concatenate([tri.mean(axis=1), tri[:, 0], tri[:, 1], tri[:, 2]])
+        self.labels = np.concatenate([ids] * 4)
+        self.tree = cKDTree(points)
+
+    def __call__(self, points_object: np.ndarray) -> np.ndarray:
+        if len(points_object) == 0:
+            return np.zeros(0, dtype=np.int16)
+        _, idx = self.tree.query(points_object)
+        return self.labels[idx]
+
+
+class LiftTest:
+    """Executes grasps in one scene. The scene's objects start at their (settled) poses.
+
+    ``target`` is the object to lift; ``target_parts`` the demo's part labels a
+    grasp must touch.
+    """
+
+    def __init__(self, scene: Scene, target: str, target_parts, cfg: BenchConfig, robot_cfg: RobotConfig | None = None,
+                 lift_cfg: LiftConfig | None = None):
+        self.scene = scene
+        self.cfg = cfg
+        self.robot_cfg = robot_cfg if robot_cfg is not None else cfg.robot
+        self.lift_cfg = lift_cfg if lift_cfg is not None else cfg.lift
+        try:
+            self.target_index = scene.object_index(target)
+        except KeyError:
+            names = ", ".join(p.model.name for p in scene.objects)
+            raise NafBenchError(f"scene {scene.name!r} has no object {target!r}; objects: {names}") from None
+        self.target = target
+        self.target_parts = tuple(target_parts)
+        unknown = [p for p in self.target_parts if p not in PART_NAMES]
+        if unknown or not self.target_parts:
+            raise NafBenchError(f"target parts {list(target_parts)} must be non-empty names from: {', '.join(PART_NAMES)}")
+        self.target_part_ids = {PART_NAMES.index(p) for p in self.target_parts}
+        self.world = build_world(scene, cfg.world, cfg.camera, robot=robot_attacher(self.robot_cfg))
+        self.index = RobotIndex.from_model(self.world.model)
+        self.ik = ArmIK(self.world.model, self.robot_cfg)
+        m = self.world.model
+        body_names = [m.body(b).name for b in range(m.nbody)]
+        self._hand_geom = np.array([body_names[m.geom_bodyid[g]].startswith(PREFIX) for g in range(m.ngeom)])
+        self._table_geoms = {m.geom("table").id}
+        self._object_of_geom = self.world.geom_object_id
+        self._free_objects = [p.model.name for p in scene.objects if not p.fixed]
+        self._body_of_object = {p.model.name: m.body(p.model.name).id for p in scene.objects}
+        self._parts = _PartLookup(scene.objects[self.target_index - 1].model)
+        self._initial_qpos = self.world.data.qpos.copy()
+
+    # -- helpers -----------------------------------------------------------------
+
+    def _reset(self, arm_qpos: np.ndarray, hand_qpos: np.ndarray) -> None:
+        d = self.world.data
+        mujoco.mj_resetData(self.world.model, d)
+        d.qpos[:] = self._initial_qpos
+        self.index.set_joints(d, arm_qpos=arm_qpos, hand_qpos=hand_qpos)
+        self.index.set_targets(d, arm_qpos=arm_qpos, hand_qpos=hand_qpos)
+        mujoco.mj_forward(self.world.model, d)
+
+    def _contacts(self):
+        """Hand-object contacts as (object id, world point, normal force) and whether each object touches the table."""
+        m, d = self.world.model, self.world.data
+        hand_hits = []
+        on_table = set()
+        force = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            o1, o2 = int(self._object_of_geom[g1]), int(self._object_of_geom[g2])
+            if g1 in self._table_geoms and o2 > 0:
+                on_table.add(o2)
+            elif g2 in self._table_geoms and o1 > 0:
+                on_table.add(o1)
+            elif self._hand_geom[g1] and o2 > 0 or self._hand_geom[g2] and o1 > 0:
+                mujoco.mj_contactForce(m, d, i, force)
+                hand_hits.append((o2 if self._hand_geom[g1] else o1, c.pos.copy(), float(abs(force[0]))))
+        return hand_hits, on_table
+
+    def _max_penetration(self) -> tuple[float, str]:
+        m, d = self.world.model, self.world.data
+        deepest, what = 0.0, ""
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if self._hand_geom[g1] != self._hand_geom[g2] and -c.dist > deepest:
+                other = g2 if self._hand_geom[g1] else g1
+                if self._object_of_geom[other] >= 0:
+                    deepest, what = float(-c.dist), m.geom(other).name
+        return deepest, what
+
+    def _object_pos(self, name: str) -> np.ndarray:
+        return self.world.data.xpos[self._body_of_object[name]].copy()
+
+    def _run(self, duration_s: float, arm_from, arm_to, hand_from, hand_to, sampler) -> None:
+        """Interpolate the targets over ``duration_s``, stepping physics; ``sampler`` runs every sample period."""
+        dt = self.world.model.opt.timestep
+        steps = max(1, int(round(duration_s / dt)))
+        every = max(1, int(round(self.lift_cfg.sample_period_s / dt)))
+        for k in range(1, steps + 1):
+            a = k / steps
+            s = 0.5 - 0.5 * np.cos(np.pi * a)  # smooth start and stop
+            arm = None if arm_from is None else (1 - s) * arm_from + s * arm_to
+            hand = None if hand_from is None else (1 - s) * hand_from + s * hand_to
+            self.index.set_targets(self.world.data, arm_qpos=arm, hand_qpos=hand)
+            self.world.step()
+            if k % every == 0 or k == steps:
+                sampler()
+
+    # -- the protocol ----------------------------------------------------------------
+
+    def run(self, grasp: Grasp, recording=None) -> LiftResult:
+        """Execute ``grasp``; never raises for physics failures (they become ``sim_error``)."""
+        t_start = time.perf_counter()
+        lc = self.lift_cfg
+        timings: dict[str, float] = {}
+        measures: dict = {"physics": self.physics_settings()}
+
+        t0 = time.perf_counter()
+        at_grasp = self.ik.solve(grasp.position, grasp.rotation, grasp.joints)
+        q_pre_hand = (1 - lc.open_fraction) * grasp.joints
+        pre_pos = grasp.pregrasp_position(lc.pregrasp_offset_m)
+        at_pre = self.ik.solve(pre_pos, grasp.rotation, q_pre_hand) if at_grasp.ok else None
+        lift_pos = grasp.position + np.array([0.0, 0.0, lc.lift_height_m])
+        at_lift = self.ik.solve(lift_pos, grasp.rotation, grasp.joints) if at_pre is not None and at_pre.ok else None
+        timings["ik"] = time.perf_counter() - t0
+        reach = {"grasp": at_grasp.reason or "ok",
+                 "pregrasp": (at_pre.reason or "ok") if at_pre is not None else "not tried",
+                 "lift": (at_lift.reason or "ok") if at_lift is not None else "not tried"}
+        measures["reachability"] = reach
+        if not at_grasp.ok:
+            return self._finish("unreachable", f"grasp pose: {at_grasp.reason}", measures, timings, t_start)
+
+        # penetration pre-check at the grasp pose (arm placed kinematically, no dynamics)
+        self._reset(at_grasp.arm_qpos, grasp.joints)
+        depth, geom = self._max_penetration()
+        measures["penetration_m"] = depth
+        measures["penetration_geom"] = geom
+        if depth > lc.penetration_limit_m:
+            return self._finish("penetration", f"grasp pose penetrates {geom} by {depth * 1000:.1f} mm", measures, timings, t_start)
+        if not at_pre.ok:
+            return self._finish("unreachable", f"pre-grasp pose: {at_pre.reason}", measures, timings, t_start)
+        if not at_lift.ok:
+            return self._finish("unreachable", f"lift pose: {at_lift.reason}", measures, timings, t_start)
+
+        q_squeeze = 2 * grasp.joints - q_pre_hand
+        lo = self.world.model.jnt_range[[self.world.model.joint(j).id for j in HAND_JOINTS], 0]
+        hi = self.world.model.jnt_range[[self.world.model.joint(j).id for j in HAND_JOINTS], 1]
+        measures["squeeze_clipped_rad"] = float(np.abs(q_squeeze - np.clip(q_squeeze, lo, hi)).sum())
+
+        t0 = time.perf_counter()
+        self._reset(at_pre.arm_qpos, q_pre_hand)
+        rest = {name: self._object_pos(name) for name in self._free_objects}
+        phase = {"name": "approach"}
+        touched: set[int] = set()
+        part_counts = np.zeros(len(PART_NAMES), dtype=np.int64)
+        hold_rel: list[np.ndarray] = []
+        peak_rise = {"value": 0.0}
+        target_body = self._body_of_object[self.target]
+        palm = self.index.hand_root_body_id
+        joint_ids = [self.world.model.joint(n).id for n in ARM_JOINTS + HAND_JOINTS]
+        joint_adr = self.world.model.jnt_qposadr[joint_ids]
+
+        def sampler() -> None:
+            d = self.world.data
+            hits, _ = self._contacts()
+            for obj, pos, _ in hits:
+                touched.add(obj)
+            if phase["name"] in ("squeeze", "hold"):
+                pts = [p for o, p, _ in hits if o == self.target_index]
+                if pts:
+                    r = d.xmat[target_body].reshape(3, 3)
+                    local = (np.array(pts) - d.xpos[target_body]) @ r
+                    np.add.at(part_counts, self._parts(local), 1)
+            peak_rise["value"] = max(peak_rise["value"], float(d.xpos[target_body][2] - rest[self.target][2]))
+            if phase["name"] == "hold":
+                r_palm = d.xmat[palm].reshape(3, 3)
+                hold_rel.append((d.xpos[target_body] - d.xpos[palm]) @ r_palm)
+            if recording is not None:
+                poses = {name: (d.xpos[self._body_of_object[name]], d.xquat[self._body_of_object[name]]) for name in self._free_objects}
+                poses["palm"] = (d.xpos[palm], d.xquat[palm])
+                tgt = [(p, f) for o, p, f in hits if o == self.target_index]
+                local_parts = []
+                if tgt:
+                    r = d.xmat[target_body].reshape(3, 3)
+                    local_parts = [PART_NAMES[i] for i in self._parts((np.array([p for p, _ in tgt]) - d.xpos[target_body]) @ r)]
+                recording.sample(d.time, d.qpos[joint_adr], poses, np.array([p for p, _ in tgt]).reshape(-1, 3), local_parts,
+                                 np.array([f for _, f in tgt]))
+
+        try:
+            self._run(lc.approach_time_s, at_pre.arm_qpos, at_grasp.arm_qpos, q_pre_hand, q_pre_hand, sampler)
+            phase["name"] = "close"
+            self._run(lc.close_time_s, at_grasp.arm_qpos, at_grasp.arm_qpos, q_pre_hand, grasp.joints, sampler)
+            phase["name"] = "squeeze"
+            self._run(lc.squeeze_time_s, at_grasp.arm_qpos, at_grasp.arm_qpos, grasp.joints, q_squeeze, sampler)
+            phase["name"] = "lift"
+            self._run(lc.lift_time_s, at_grasp.arm_qpos, at_lift.arm_qpos, q_squeeze, q_squeeze, sampler)
+            phase["name"] = "hold"
+            self._run(lc.hold_time_s, at_lift.arm_qpos, at_lift.arm_qpos, q_squeeze, q_squeeze, sampler)
+        except (SimulationError, mujoco.FatalError) as exc:
+            timings["physics"] = time.perf_counter() - t0
+            measures["simulated_s"] = float(self.world.data.time)
+            return self._finish("sim_error", f"{phase['name']}: {exc}", measures, timings, t_start)
+        timings["physics"] = time.perf_counter() - t0
+        measures["simulated_s"] = float(self.world.data.time)
+        return self._judge(rest, touched, part_counts, hold_rel, peak_rise["value"], measures, timings, t_start)
+
+    def _judge(self, rest, touched, part_counts, hold_rel, peak_rise, measures, timings, t_start) -> LiftResult:
+        lc = self.lift_cfg
+        hits, on_table = self._contacts()
+        in_hand = {o for o, _, _ in hits}
+        rises = {name: float(self._object_pos(name)[2] - rest[name][2]) for name in self._free_objects}
+        drift = float(np.max(np.linalg.norm(np.array(hold_rel) - hold_rel[0], axis=1))) if hold_rel else float("inf")
+        target_rise = rises[self.target]
+        lifted = (target_rise >= lc.success_height_m and self.target_index in in_hand
+                  and self.target_index not in on_table and drift < lc.max_drift_m)
+        total = int(part_counts.sum())
+        on_target_part = int(sum(part_counts[i] for i in self.target_part_ids))
+        semantic = total > 0 and on_target_part > total / 2
+        measures.update({
+            "height_gain_m": target_rise,
+            "peak_height_gain_m": peak_rise,
+            "hold_drift_m": drift,
+            "target_in_hand": self.target_index in in_hand,
+            "target_on_table": self.target_index in on_table,
+            "contacts_by_part": {PART_NAMES[i]: int(c) for i, c in enumerate(part_counts) if c},
+            "contacts_on_target_parts": on_target_part,
+            "contacts_total": total,
+            "touched_objects": sorted(self.scene.objects[o - 1].model.name for o in touched),
+            "height_gain_by_object_m": rises,
+        })
+        other_lifted = [n for n in self._free_objects if n != self.target and rises[n] >= lc.success_height_m
+                        and self.scene.object_index(n) in in_hand]
+        if lifted and semantic:
+            outcome, reason = "success", ""
+        elif lifted:
+            outcome, reason = "wrong_part", f"lifted, but {on_target_part} of {total} contacts on {', '.join(self.target_parts)}"
+        elif other_lifted:
+            outcome, reason = "wrong_part", f"lifted {', '.join(other_lifted)} instead of {self.target}"
+        elif not touched:
+            outcome, reason = "missed", "the hand never touched an object"
+        elif self.target_index not in touched:
+            outcome, reason = "wrong_part", f"touched {', '.join(measures['touched_objects'])}, never {self.target}"
+        elif self.target_index in in_hand and target_rise > 0.02:
+            outcome, reason = "slipped", f"rose {target_rise * 100:.1f} cm, drifted {drift * 100:.1f} cm in the hand"
+        else:
+            outcome, reason = "dropped", f"peak rise {peak_rise * 100:.1f} cm, final {target_rise * 100:.1f} cm, not held"
+        result = self._finish(outcome, reason, measures, timings, t_start)
+        result.lift_success, result.semantic_success, result.success = bool(lifted), bool(semantic), outcome == "success"
+        return result
+
+    def _finish(self, outcome, reason, measures, timings, t_start) -> LiftResult:
+        timings["total"] = time.perf_counter() - t_start
+        return LiftResult(outcome=outcome, reason=reason, measures=measures, timings_s=timings)
+
+    def pose_kinematically(self, grasp: Grasp) -> bool:
+        """Put the robot at ``grasp`` without dynamics (for pictures); False if the pose is unreachable."""
+        ik = self.ik.solve(grasp.position, grasp.rotation, grasp.joints)
+        if not ik.ok:
+            return False
+        self._reset(ik.arm_qpos, grasp.joints)
+        return True
+
+    def physics_settings(self) -> dict:
+        """The physics settings in force, for the trial record."""
+        opt = self.world.model.opt
+        return {
+            "mujoco": mujoco.__version__,
+            "timestep_s": float(opt.timestep),
+            "noslip_iterations": int(opt.noslip_iterations),
+            "cone": "elliptic" if opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
+            "iterations": int(opt.iterations),
+            "impratio": float(opt.impratio),
+            "hand_kp_scale": float(self.robot_cfg.hand_kp_scale),
+        }

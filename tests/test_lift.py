@@ -1,0 +1,101 @@
+"""The lift test: every outcome category from a real physics run, determinism, and recordings."""
+
+import numpy as np
+import pytest
+
+from naf_bench.config import BenchConfig
+from naf_bench.eval.demos import demo_scene, load_demo
+from naf_bench.sim.lift import OUTCOMES, Grasp, LiftTest
+
+
+@pytest.fixture(scope="module")
+def demo():
+    return load_demo("primitives_cylinder")
+
+
+@pytest.fixture(scope="module")
+def lift(demo):
+    return LiftTest(demo_scene(demo.task, demo.seed), demo.target, demo.target_parts, BenchConfig())
+
+
+def _without_timings(result):
+    d = result.to_dict()
+    d.pop("timings_s")
+    return d
+
+
+def test_committed_demo_passes_with_measured_terms(lift, demo):
+    result = lift.run(demo.grasp)
+    assert result.outcome == "success", result.reason
+    m = result.measures
+    assert m["height_gain_m"] >= 0.15 and m["hold_drift_m"] < 0.03
+    assert m["target_in_hand"] and not m["target_on_table"]
+    assert m["contacts_on_target_parts"] > m["contacts_total"] / 2
+    assert result.lift_success and result.semantic_success and result.success
+
+
+def test_same_inputs_give_the_same_record(lift, demo):
+    assert _without_timings(lift.run(demo.grasp)) == _without_timings(lift.run(demo.grasp))
+
+
+def test_grasp_in_empty_air_is_missed(lift, demo):
+    up = Grasp(demo.grasp.position + np.array([0.0, 0.0, 0.25]), demo.grasp.rotation, demo.grasp.joints)
+    result = lift.run(up)
+    assert result.outcome == "missed" and not result.success
+
+
+def test_good_grasp_on_a_distractor_is_wrong_part(demo):
+    other = LiftTest(demo_scene(demo.task, demo.seed), "sphere", ["body"], BenchConfig())
+    result = other.run(demo.grasp)
+    assert result.outcome == "wrong_part", result.reason
+    assert result.measures["height_gain_by_object_m"]["cylinder"] >= 0.15
+
+
+def test_hand_inside_the_object_is_penetration(lift, demo):
+    # 3 cm further along the palm normal (the palm's -y axis) drives the hand into the cylinder
+    deeper = Grasp(demo.grasp.position - 0.03 * demo.grasp.rotation[:, 1], demo.grasp.rotation, demo.grasp.joints)
+    result = lift.run(deeper)
+    assert result.outcome == "penetration", result.reason
+    assert result.measures["penetration_m"] > 0.01
+
+
+def test_pose_out_of_reach_is_unreachable(lift, demo):
+    far = Grasp(np.array([1.8, 0.0, 0.3]), demo.grasp.rotation, demo.grasp.joints)
+    result = lift.run(far)
+    assert result.outcome == "unreachable" and "reach" in result.reason
+
+
+def test_physics_blow_up_is_an_outcome_not_a_crash(demo):
+    # absurdly stiff finger servos diverge at once: the trial must end as sim_error
+    from naf_bench.config import apply_overrides
+
+    cfg = apply_overrides(BenchConfig(), ["robot.hand_kp_scale=1e9", "robot.hand_forcerange_scale=1e9"])
+    result = LiftTest(demo_scene(demo.task, demo.seed), demo.target, demo.target_parts, cfg).run(demo.grasp)
+    assert result.outcome in OUTCOMES
+    assert result.outcome == "sim_error" and "diverged" in result.reason, result.reason
+
+
+def test_bad_grasp_and_target_input_raise_clear_errors(demo):
+    from naf_bench.errors import NafBenchError
+
+    with pytest.raises(NafBenchError, match="joints"):
+        Grasp(np.zeros(3), np.eye(3), np.zeros(5))
+    with pytest.raises(NafBenchError, match="no object 'unicorn'"):
+        LiftTest(demo_scene(demo.task, demo.seed), "unicorn", ["body"], BenchConfig())
+    with pytest.raises(NafBenchError, match="target parts"):
+        LiftTest(demo_scene(demo.task, demo.seed), "cylinder", ["wing"], BenchConfig())
+
+
+def test_lift_cli_prints_the_record_and_writes_mcap(tmp_path, capsys):
+    import json
+
+    from naf_bench.cli import main
+    from naf_bench.eval.recording import read_channels
+
+    path = tmp_path / "trial.mcap"
+    assert main(["lift", "--demo", "primitives_cylinder", "--record", str(path)]) == 0
+    record = json.loads(capsys.readouterr().out)
+    assert record["outcome"] == "success"
+    counts = read_channels(path)
+    assert counts["/cloud"] == 1 and counts["/joint_states"] > 100 and counts["/tf"] == counts["/joint_states"]
+    assert main(["lift", "--demo", "no_such_demo"]) == 2
