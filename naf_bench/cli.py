@@ -160,10 +160,11 @@ def field_cmd(
     backbone: Optional[str] = typer.Option(None, "--backbone", help="Feature backbone (default: features.backbone, i.e. synthetic)."),
     seed: int = typer.Option(0, "--seed", help="Scene seed."),
     pretrain_seeds: str = typer.Option("1000,1001,1002,1003", "--pretrain-seeds", help="Seeds of the same task that pre-train naf and sparsedff (comma separated)."),
+    demo: Optional[str] = typer.Option(None, "--demo", help="Demo whose hand's energy is sliced (default: the first experiment row testing --task, else a demo made in --task; 'none' skips)."),
     out: Path = typer.Option(..., "--out", help="Output folder (created if missing)."),
     set_: Optional[List[str]] = SetOption,
 ) -> None:
-    """Draw a scene's feature field: the cloud coloured by the PCA of its features (raw and through the field)."""
+    """Draw a scene's feature field: the cloud coloured by the PCA of its features, and 2D slices of a demo hand's energy."""
     import dataclasses
 
     from naf_bench.io import ensure_writable_dir
@@ -184,9 +185,32 @@ def field_cmd(
         raise NafBenchError(f"method {method!r} needs at least one --pretrain-seeds seed")
     bb = make_backbone(cfg.features)
     task_obj = TASKS.get(task)
+    demo_hand = _field_demo(task, demo)
     out_dir = ensure_writable_dir(out)
-    written = write_field_pictures(task_obj, method, seed, cfg, bb, out_dir, seeds)
+    written = write_field_pictures(task_obj, method, seed, cfg, bb, out_dir, seeds, demo=demo_hand)
+    if demo_hand is None:
+        typer.echo("no demo grasp for this task: energy slices skipped (pass --demo NAME)")
     typer.echo(f"wrote {len(written)} files to {out_dir}")
+
+
+def _field_demo(task: str, demo: Optional[str]):
+    """The demo whose energy `naf-bench field` slices, as a DemoHand, or None."""
+    from naf_bench.eval.demos import demo_path, load_demo
+    from naf_bench.eval.experiments import load_experiments
+    from naf_bench.fields.show import DemoHand
+    from naf_bench.sim.tasks import TASKS
+
+    if demo is not None and demo.lower() == "none":
+        return None
+    exp = load_experiments()
+    if demo is None:
+        names = [r.demo for r in exp.rows_for_test(task)] + [d.name for d in exp.demos if d.task == task]
+        names = [n for n in names if demo_path(n).is_file()]
+        if not names:
+            return None
+        demo = names[0]
+    d = load_demo(demo)
+    return DemoHand(d.name, TASKS.get(d.task), d.seed, d.grasp.position, d.grasp.rotation, d.grasp.joints)
 
 
 @app.command("make-demos")
@@ -274,6 +298,16 @@ def _trial_setup(method: str, backbone: Optional[str], device: str, set_, plugin
 
 
 PluginOption = typer.Option(None, "--plugin", help="Import this module first (it may register methods, backbones, fields).")
+ThreadsOption = typer.Option(1, "--threads", help="Torch threads per process (1 is fastest with --workers 2 on a 2-core machine).")
+
+
+def _set_threads(threads: int) -> None:
+    if threads < 1:
+        raise NafBenchError(f"--threads must be at least 1, got {threads}")
+    import torch
+
+    # oversubscribed OpenMP threads spin against each other; each worker process already sets 1
+    torch.set_num_threads(threads)
 
 
 @app.command("run")
@@ -289,10 +323,12 @@ def run_cmd(
     record: Optional[Path] = typer.Option(None, "--record", help="Folder for an MCAP recording of every trial."),
     workers: int = typer.Option(1, "--workers", help="Trials in parallel (local processes)."),
     device: str = typer.Option("cpu", "--device", help="Torch device for fields and optimisation: cpu or cuda."),
+    threads: int = ThreadsOption,
     plugin: Optional[List[str]] = PluginOption,
     set_: Optional[List[str]] = SetOption,
 ) -> None:
     """Run one table row end to end: sense, pre-train (cached), transfer the demo grasp, lift-test; a record per trial."""
+    _set_threads(threads)
     from naf_bench.eval.experiments import load_experiments
     from naf_bench.io import ensure_writable_dir
 
@@ -343,10 +379,12 @@ def tables_cmd(
     backbone: Optional[str] = typer.Option(None, "--backbone", help="Feature backbone (default: synthetic)."),
     workers: int = typer.Option(1, "--workers", help="Trials in parallel (local processes)."),
     device: str = typer.Option("cpu", "--device", help="Torch device: cpu or cuda."),
+    threads: int = ThreadsOption,
     plugin: Optional[List[str]] = PluginOption,
     set_: Optional[List[str]] = SetOption,
 ) -> None:
     """Run (or reuse) every row for every method and write results/tables/ (Markdown and LaTeX, paper numbers beside)."""
+    _set_threads(threads)
     from naf_bench.eval.experiments import load_experiments
     from naf_bench.eval.tables import write_tables
     from naf_bench.io import ensure_writable_dir
@@ -377,9 +415,11 @@ def ablate_cmd(
     out: Path = typer.Option(Path("results"), "--out", help="Results folder: records in OUT/ablation/records/."),
     backbone: Optional[str] = typer.Option(None, "--backbone", help="Feature backbone (default: synthetic)."),
     device: str = typer.Option("cpu", "--device", help="Torch device: cpu or cuda."),
+    threads: int = ThreadsOption,
     set_: Optional[List[str]] = SetOption,
 ) -> None:
     """NAF with 1..N pre-training scenes, with and without the demo scene (paper Fig. 6): table and figure."""
+    _set_threads(threads)
     from naf_bench.eval.ablation import run_ablation
     from naf_bench.io import ensure_writable_dir
 
