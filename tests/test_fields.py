@@ -184,3 +184,47 @@ def test_pca_colours_span_the_range_and_the_figure_renders(scenes):
     field = IDWField(scene.points, scene.fused_features, IDWConfig())
     png = pca_figure(scene.points, scene.fused_features, field_at_points(field, scene.points), "toy")
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# ---------------------------------------------------------------- the `naf-bench field` command
+
+
+def test_field_command_draws_the_pca_picture(tmp_path):
+    import json
+
+    from naf_bench.cli import main
+
+    out = tmp_path / "field"
+    rc = main(["field", "--task", "primitives", "--method", "dff", "--demo", "none", "--out", str(out),
+               "--set", "fields.idw.max_support_points=512"])
+    assert rc == 0
+    assert (out / "field_pca.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    summary = json.loads((out / "field.json").read_text())
+    assert summary["method"] == "dff" and summary["backbone"] == "synthetic" and summary["support_points"] == 512
+    assert not (out / "energy_slices.png").exists()
+
+
+def test_field_command_rejects_bad_input_with_status_2(tmp_path, capsys):
+    from naf_bench.cli import main
+
+    assert main(["field", "--task", "primitives", "--method", "idw", "--out", str(tmp_path / "a")]) == 2
+    assert "valid fields: dff, naf, sparsedff" in capsys.readouterr().err
+    assert main(["field", "--task", "primitives", "--method", "naf", "--pretrain-seeds", "1,x", "--out", str(tmp_path / "b")]) == 2
+    assert main(["field", "--task", "nosuchtask", "--method", "dff", "--out", str(tmp_path / "c")]) == 2
+    assert main(["field", "--task", "primitives", "--method", "dff", "--backbone", "vit", "--out", str(tmp_path / "d")]) == 2
+    assert not any((tmp_path / n).exists() for n in "abcd")
+
+
+@pytest.mark.slow
+def test_field_command_slices_the_demo_hands_energy(tmp_path):
+    """With the committed primitives demo, in its own scene: the energy is lowest near the demo's palm."""
+    import json
+
+    from naf_bench.cli import main
+
+    out = tmp_path / "field"
+    assert main(["field", "--task", "primitives", "--method", "dff", "--out", str(out)]) == 0
+    summary = json.loads((out / "field.json").read_text())
+    assert summary["energy_slices"]["demo"] == "primitives_cylinder"
+    assert (out / "energy_slices.png").is_file()
+    assert summary["energy_slices"]["min"]["horizontal"] < 0.5 * summary["energy_slices"]["max"]["horizontal"]

@@ -23,7 +23,7 @@ class IDWConfig:
 class NAFConfig:
     """The Neural Attention Field: decoder sizes and self-supervised training (paper Sec. 3.2-3.3)."""
 
-    key_points: int = 1024
+    key_points: int = 512
     """Scene points kept (farthest-point sampling) as the decoder's keys and values."""
     anchor_points: int = 128
     """Farthest-point subset of the key points that the hidden blocks attend to (the scene context)."""
@@ -39,6 +39,8 @@ class NAFConfig:
     """Shortest length scale of the heads' distance biases (m); the others are spaced geometrically."""
     scale_max_m: float = 0.08
     """Longest length scale of the heads' distance biases (m)."""
+    max_similarity: float = 2.0
+    """Bound on the final attention's learned logits |s_j| (how far it may re-weight Eq. 2's weights; 0 leaves only the learned sharpness)."""
     use_coordinates: bool = False
     """Append raw world coordinates to query and key tokens (the paper's literal [q, f], [X, F]); off: position enters only through distances, so the field is invariant to moving the scene."""
     iterations: int = 100

@@ -5,20 +5,21 @@ Decoder ``D(keys=[X, F], query=[q, f_idw(q)], values=F)``
 - The scene is summarised by ``key_points`` points X (farthest-point
   sampled) with their raw features F, and a coarser ``anchor_points`` subset
   of them. A query point q becomes a token from ``f_idw(q)`` (Eq. 2 over X)
-  and its log distance to the nearest key point.
+  and the log of its total IDW weight (how close it is to the cloud).
 - Every attention logit carries a distance bias (the appendix: pairwise
-  distances weight the keys and queries), ``-g * log(d^2 + s^2)``: a learned
-  power g of an inverse-distance weight, with a length scale s per head.
+  distances weight the keys and queries), ``-g * log(d^2 + l^2)``: a learned
+  power g of an inverse-distance weight, with a length scale l per head.
 - ``layers`` cross-attention blocks (pre-norm, feed-forward) let the query
   token read the whole scene through the anchors (which object am I near,
   what surrounds me), with head length scales from ``scale_min_m`` to
   ``scale_max_m``.
 - A final attention over all key points gives the weights that *replace*
-  the IDW weights of Eq. 2: ``f_D(q) = sum_j a_j F_j`` with ``a_j ~ exp(s_j)
-  / (|q - x_j|^2 + eps)``, s_j the learned query-key similarity; that is,
-  its distance bias is ``-log(d^2 + eps)``. The final query projection starts
-  at zero, so an untrained decoder *is* Eq. 2 over the key points, and
-  training moves it from there. The field is smooth in q (no neighbour
+  the IDW weights of Eq. 2: ``f_D(q) = sum_j a_j F_j`` with
+  ``a_j ~ exp(s_j) / (|q - x_j|^2 + eps)^g``: s_j is the learned query-key
+  similarity (unit keys, query vector capped so ``|s_j| <= max_similarity``)
+  and g a learned per-query sharpness. Both start neutral (zero query
+  projection, g = 1), so an untrained decoder *is* Eq. 2 over the key points
+  and training moves it from there. The field is smooth in q (no neighbour
   search, no cut-offs).
 - Positions enter only through distances unless ``use_coordinates`` is set:
   the field is unchanged when the scene is moved rigidly, which is what
@@ -53,8 +54,8 @@ from naf_bench.fields.config import FieldsConfig, IDWConfig, NAFConfig
 from naf_bench.fields.idw import farthest_point_sampling, idw_interpolate
 from naf_bench.fields.registry import FIELDS
 
-MAX_SIMILARITY = 30.0
-"""Bound on the final attention's logits s: exp(s) / eps stays far inside float32."""
+MAX_SHARPNESS = 4.0
+"""Largest power of the inverse-distance weight the final attention may learn (1 is Eq. 2)."""
 
 def _init(module: nn.Module, generator: torch.Generator) -> None:
     """Xavier-uniform weights and zero biases from an explicit generator (no global RNG)."""
@@ -144,11 +145,14 @@ class NAFDecoder(nn.Module):
         self.final_norm = nn.LayerNorm(d)
         self.final_q = nn.Linear(d, d, bias=False)
         self.final_k = nn.Linear(d, d, bias=False)
+        self.final_gain = nn.Linear(d, 1)
         scales = torch.logspace(math.log10(cfg.scale_min_m), math.log10(cfg.scale_max_m), cfg.heads)
         self.register_buffer("head_scale2", scales ** 2)
         self.block_gain = nn.Parameter(torch.full((cfg.layers, cfg.heads), _inverse_softplus(1.0)))
         _init(self, generator)
-        nn.init.zeros_(self.final_q.weight)  # start as inverse-distance weighting (s = 0)
+        nn.init.zeros_(self.final_q.weight)  # start as inverse-distance weighting: s = 0 ...
+        nn.init.zeros_(self.final_gain.weight)  # ... and sharpness 1
+        nn.init.constant_(self.final_gain.bias, _inverse_softplus(1.0))
 
     def constructor_args(self) -> dict:
         return {"feature_dim": self.feature_dim, "cfg": dataclasses.asdict(self.cfg), "idw_eps_m2": self.idw_eps_m2}
@@ -180,22 +184,28 @@ class NAFDecoder(nn.Module):
         # product, the feature sums and the weight sums out of another.
         qc = q - keys.centre
         q_aug = torch.cat([qc, (qc * qc).sum(1, keepdim=True), torch.ones_like(qc[:, :1])], dim=1)
-        w = (q_aug @ keys.points_aug).clamp_min(self.idw_eps_m2).reciprocal()  # Eq. 2 weights 1 / (d^2 + eps)
-        fw = w @ keys.features_aug
+        log_d2 = torch.log((q_aug @ keys.points_aug).clamp_min(self.idw_eps_m2))  # log(d^2 + eps)
+        fw = torch.exp(-log_d2) @ keys.features_aug  # Eq. 2: weights 1 / (d^2 + eps), then their sum
         f_idw = fw[:, :-1] / fw[:, -1:]
-        # log of the total weight: how close the query is to the cloud (about -log d^2 of the nearest points)
-        closeness = torch.log(fw[:, -1:]) / 10.0
-        h = self.query_embed(torch.cat([f_idw, closeness] + ([q] if self.cfg.use_coordinates else []), dim=1))
+        log_total = torch.log(fw[:, -1:])  # how close the query is to the cloud (about -log d^2 of its nearest points)
+        h = self.query_embed(torch.cat([f_idw, log_total / 10.0] + ([q] if self.cfg.use_coordinates else []), dim=1))
         if self.blocks:
-            log_d2 = torch.log(squared_distances(q, keys.anchor_points)[None] + self.head_scale2[:, None, None])  # (H, Q, A)
+            log_a2 = torch.log(squared_distances(q, keys.anchor_points)[None] + self.head_scale2[:, None, None])  # (H, Q, A)
             for layer, block in enumerate(self.blocks):
-                h = block(h, keys.anchor_kv[layer], -nnf.softplus(self.block_gain[layer])[:, None, None] * log_d2)
-        # Learned attention times the IDW weight: a_j ~ exp(s_j) / (d_j^2 + eps), with unit keys and the
-        # query vector's length capped so |s_j| <= MAX_SIMILARITY (exp stays finite); s = 0 gives Eq. 2 exactly.
-        v = self.final_q(self.final_norm(h))
-        v = v * (MAX_SIMILARITY / v.norm(dim=1, keepdim=True).clamp_min(MAX_SIMILARITY))
-        s = v @ keys.final_keys.T
-        aw = (torch.exp(s) * w) @ keys.features_aug
+                h = block(h, keys.anchor_kv[layer], -nnf.softplus(self.block_gain[layer])[:, None, None] * log_a2)
+        # The learned weights replacing Eq. 2's: a_j ~ exp(s_j) / (d_j^2 + eps)^g, with a per-query sharpness g
+        # (1 at the start) and similarities s_j of unit keys and a query vector capped at length max_similarity.
+        # log_total >= -log(d_j^2 + eps) for every j, so subtracting it keeps exp() bounded by exp(max_similarity).
+        hn = self.final_norm(h)
+        gain = nnf.softplus(self.final_gain(hn)).clamp_max(MAX_SHARPNESS)  # (Q, 1)
+        bound = self.cfg.max_similarity
+        if bound > 0:
+            v = self.final_q(hn)
+            s = (v * (bound / v.norm(dim=1, keepdim=True).clamp_min(bound))) @ keys.final_keys.T
+            logits = torch.addcmul(s, gain, log_d2 + log_total, value=-1.0)
+        else:
+            logits = -gain * (log_d2 + log_total)
+        aw = torch.exp(logits) @ keys.features_aug
         return aw[:, :-1] / aw[:, -1:]
 
     def forward(self, q: torch.Tensor, points: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
