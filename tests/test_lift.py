@@ -99,3 +99,17 @@ def test_lift_cli_prints_the_record_and_writes_mcap(tmp_path, capsys):
     counts = read_channels(path)
     assert counts["/cloud"] == 1 and counts["/joint_states"] > 100 and counts["/tf"] == counts["/joint_states"]
     assert main(["lift", "--demo", "no_such_demo"]) == 2
+
+
+def _demo_names():
+    from naf_bench.eval.experiments import load_experiments
+
+    return [d.name for d in load_experiments().demos]
+
+
+@pytest.mark.parametrize("name", _demo_names(), ids=_demo_names())
+def test_every_committed_demo_lifts_in_its_own_scene(name):
+    from naf_bench.eval.demos import replay_demo
+
+    result = replay_demo(name, BenchConfig())
+    assert result.outcome == "success", result.reason
