@@ -235,7 +235,7 @@ def make_demos_cmd(
 def lift_cmd(
     demo: str = typer.Option(..., "--demo", help="Demo name (see tasks/experiments.toml)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Scene seed (default: the demo's own)."),
-    record: Optional[Path] = typer.Option(None, "--record", help="Write the executed trial as MCAP (Foxglove)."),
+    record: Optional[Path] = typer.Option(None, "--record", help="Write the executed trial as MCAP (Foxglove) and a PNG of the final grasp beside it."),
     set_: Optional[List[str]] = SetOption,
 ) -> None:
     """Execute a stored demo grasp in its scene with the lift test and print the trial record as JSON."""

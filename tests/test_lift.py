@@ -98,6 +98,7 @@ def test_lift_cli_prints_the_record_and_writes_mcap(tmp_path, capsys):
     assert record["outcome"] == "success"
     counts = read_channels(path)
     assert counts["/cloud"] == 1 and counts["/joint_states"] > 100 and counts["/tf"] == counts["/joint_states"]
+    assert path.with_suffix(".png").stat().st_size > 10000  # the picture of the final grasp
     assert main(["lift", "--demo", "no_such_demo"]) == 2
 
 

@@ -22,7 +22,7 @@ from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
 from naf_bench.eval.experiments import DemoSpec, load_experiments, tasks_dir
 from naf_bench.eval.records import software_versions
-from naf_bench.io import atomic_write_bytes, atomic_write_json
+from naf_bench.io import atomic_write_bytes, atomic_write_json, atomic_write_png
 from naf_bench.objects.parts import PART_NAMES
 from naf_bench.sim.geometry import sample_surface
 from naf_bench.sim.lift import Grasp, LiftResult, LiftTest
@@ -182,7 +182,8 @@ def make_demos(names: list[str] | None, cfg: BenchConfig, folder: Path = DEMO_DI
 
 
 def replay_demo(name: str, cfg: BenchConfig, seed: int | None = None, record_path: Path | None = None) -> LiftResult:
-    """Execute a stored demo grasp in its scene (or the scene of another ``seed``); optionally record it as MCAP."""
+    """Execute a stored demo grasp in its scene (or the scene of another ``seed``); optionally record it as MCAP
+    (``record_path``) with a picture of the final state beside it (same name, ``.png``)."""
     from naf_bench.eval.recording import TrialRecording
     from naf_bench.hand.constants import HAND_JOINTS
     from naf_bench.sim.robot import ARM_JOINTS
@@ -193,8 +194,14 @@ def replay_demo(name: str, cfg: BenchConfig, seed: int | None = None, record_pat
     recording = TrialRecording(joint_names=list(ARM_JOINTS + HAND_JOINTS)) if record_path is not None else None
     result = lift.run(demo.grasp, recording=recording)
     if recording is not None:
+        from naf_bench.sim.robot import render_free_camera
         from naf_bench.sim.sensing import observe
 
+        # the final state (end of the hold) as a picture beside the recording
+        end = lift.world.data.xpos[lift.world.model.body(demo.target).id].copy()
+        image = render_free_camera(lift.world.model, lift.world.data, lookat=end, distance_m=0.8, azimuth_deg=60,
+                                   elevation_deg=-20, width_px=640, height_px=480)
+        atomic_write_png(Path(record_path).with_suffix(".png"), image)
         obs = observe(TASKS.get(demo.task), demo.seed if seed is None else seed, cfg)
         recording.cloud_points, recording.cloud_colors = obs.cloud.points, obs.cloud.colors
         recording.write(record_path)
