@@ -162,6 +162,7 @@ def field_cmd(
     pretrain_seeds: str = typer.Option("1000,1001,1002,1003", "--pretrain-seeds", help="Seeds of the same task that pre-train naf and sparsedff (comma separated)."),
     demo: Optional[str] = typer.Option(None, "--demo", help="Demo whose hand's energy is sliced (default: the first experiment row testing --task, else a demo made in --task; 'none' skips)."),
     out: Path = typer.Option(..., "--out", help="Output folder (created if missing)."),
+    threads: int = typer.Option(1, "--threads", help="Torch threads (1 is fastest on the shared 2-core machine)."),
     set_: Optional[List[str]] = SetOption,
 ) -> None:
     """Draw a scene's feature field: the cloud coloured by the PCA of its features, and 2D slices of a demo hand's energy."""
@@ -171,6 +172,7 @@ def field_cmd(
     from naf_bench.sim.tasks import TASKS
 
     cfg = _config(set_)
+    _set_threads(threads)
     if backbone:
         cfg = dataclasses.replace(cfg, features=dataclasses.replace(cfg.features, backbone=backbone))
     try:
@@ -188,7 +190,7 @@ def field_cmd(
     demo_hand = _field_demo(task, demo)
     out_dir = ensure_writable_dir(out)
     written = write_field_pictures(task_obj, method, seed, cfg, bb, out_dir, seeds, demo=demo_hand)
-    if demo_hand is None:
+    if demo_hand is None and (demo or "").lower() != "none":
         typer.echo("no demo grasp for this task: energy slices skipped (pass --demo NAME)")
     typer.echo(f"wrote {len(written)} files to {out_dir}")
 
