@@ -27,6 +27,10 @@ class OptimConfig:
     """Initial approach directions lie within this angle of the preferred one (degrees)."""
     init_elevation_deg: float = 45.0
     """Elevation above the horizontal of the preferred approach direction, which comes from -x (degrees)."""
+    init_roll_deg: float = 45.0
+    """Initial roll about the approach axis, uniform within +- this of "forearm towards the arm" (degrees)."""
+    init_forearm_elevation_deg: float = 45.0
+    """The initial forearm points towards -x (the arm) this far above the horizontal, before the roll (degrees)."""
     init_joint_noise: float = 0.3
     """Standard deviation of the initial raw joint parameters around the start posture."""
     init_joint_margin: float = 0.2
@@ -34,6 +38,13 @@ class OptimConfig:
     where the sigmoid still passes gradients (at a limit it is flat and the finger could not move)."""
     joint_lr_scale: float = 1.0
     """Learning rate of the joint parameters relative to ``lr`` (1 = the paper's single rate)."""
+    table_in_pen: bool = True
+    """Add a grid of table-top points (z = 0) around the object to E_pen's scene points: the table is cut from the
+    cloud for the features, but it is still part of the scene the hand (forearm included) must not enter."""
+    table_margin_m: float = 0.25
+    """The table grid covers the cloud's footprint grown by this much on each side (m)."""
+    table_spacing_m: float = 0.01
+    """Spacing of the table grid (m)."""
     pen_points: int = 3000
     """Scene points used for E_pen (a deterministic subsample of the cloud)."""
     trajectory_every: int = 10

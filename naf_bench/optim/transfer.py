@@ -17,8 +17,12 @@ and E_pose from :mod:`naf_bench.hand.energies`.
 Initialisation: the palm is put ``init_distance_m`` from the scene cloud's
 centre along a random direction within ``init_cone_deg`` of the preferred
 approach (from the arm's side, -x, and above: the UR10e stands beyond the
-table's -x edge), the palm normal (palm -y) facing the centre, a random roll
-about it, and the fingers near flat with a little noise.
+table's -x edge), the palm normal (palm -y) facing the centre, the forearm
+pointing back up towards the arm within a random roll of ``init_roll_deg``,
+and the fingers near flat with a little noise. The initialisation is the same
+for every method. E_pen's points are the cloud plus, by default, a grid on
+the table top (``table_in_pen``): the features see no table, but the hand and
+its forearm must not enter it.
 """
 
 from __future__ import annotations
@@ -60,14 +64,19 @@ class OptimResult:
     """Total energy of every restart every ``trajectory_every`` steps."""
 
 
-def _rotation_facing(direction: torch.Tensor, roll: torch.Tensor) -> torch.Tensor:
-    """Rotations (B, 3, 3) whose palm normal (-y) points along -direction, rolled by ``roll`` about it."""
+def _rotation_facing(direction: torch.Tensor, roll: torch.Tensor, forearm_towards: np.ndarray) -> torch.Tensor:
+    """Rotations (B, 3, 3) whose palm normal (-y) points along -direction, rolled by ``roll`` (rad) about it.
+
+    At zero roll the forearm (palm -z) points as nearly as it can along ``forearm_towards`` (world), so
+    the fingers (palm +z) point away from it.
+    """
     y = direction / direction.norm(dim=-1, keepdim=True)
-    helper = torch.tensor([0.0, 0.0, 1.0], dtype=y.dtype).expand_as(y)
-    near_vertical = (y * helper).sum(-1).abs() > 0.95
-    helper = torch.where(near_vertical[:, None], torch.tensor([1.0, 0.0, 0.0], dtype=y.dtype).expand_as(y), helper)
-    z0 = torch.linalg.cross(y, helper, dim=-1)
-    z0 = z0 / z0.norm(dim=-1, keepdim=True)
+    want = torch.as_tensor(forearm_towards, dtype=y.dtype).expand_as(y)
+    forearm = want - (want * y).sum(-1, keepdim=True) * y  # the preferred forearm direction, perpendicular to y
+    degenerate = forearm.norm(dim=-1) < 1e-6
+    fallback = torch.tensor([0.0, 0.0, 1.0], dtype=y.dtype).expand_as(y)
+    forearm = torch.where(degenerate[:, None], fallback - (fallback * y).sum(-1, keepdim=True) * y, forearm)
+    z0 = -forearm / forearm.norm(dim=-1, keepdim=True)
     x0 = torch.linalg.cross(y, z0, dim=-1)
     c, s = torch.cos(roll)[:, None], torch.sin(roll)[:, None]
     z = c * z0 + s * x0
@@ -101,8 +110,10 @@ def initial_params(hand: HandModel, centre: np.ndarray, cfg: OptimConfig, genera
     """(n, 31) initial parameters around ``centre`` (world, m); see the module docstring."""
     n = cfg.restarts if n is None else n
     dirs = sample_directions(n, preferred_approach(cfg.init_elevation_deg), cfg.init_cone_deg, generator)
-    roll = (torch.rand(n, generator=generator, dtype=torch.float64) - 0.5) * math.pi  # fingers within +-90 deg of "up the approach"
-    rot = _rotation_facing(dirs, roll)
+    # the forearm starts pointing back up towards the arm (the table is not in the cloud, so nothing in the
+    # energy keeps an arm-mounted hand's forearm out of it); the roll varies within +-init_roll_deg
+    roll = (2 * torch.rand(n, generator=generator, dtype=torch.float64) - 1) * math.radians(cfg.init_roll_deg)
+    rot = _rotation_facing(dirs, roll, preferred_approach(cfg.init_forearm_elevation_deg))
     pos = torch.as_tensor(np.asarray(centre, dtype=np.float64))[None] + cfg.init_distance_m * dirs
     lo, hi = hand.lower.double(), hand.upper.double()
     flat_fraction = ((0.0 - lo) / (hi - lo)).clamp(cfg.init_joint_margin, 1 - cfg.init_joint_margin)
@@ -193,6 +204,16 @@ def demo_features(hand: HandModel, demo_field: FieldFn, position, rotation, join
         return demo_field(hand.query_points(hand.forward(params)))
 
 
+def table_points(scene_points: np.ndarray, cfg: OptimConfig, half_extent_m: float = 0.5) -> np.ndarray:
+    """A grid on the table top (z = 0, world frame) under the cloud's footprint grown by ``table_margin_m``."""
+    lo = np.maximum(scene_points[:, :2].min(axis=0) - cfg.table_margin_m, -half_extent_m)
+    hi = np.minimum(scene_points[:, :2].max(axis=0) + cfg.table_margin_m, half_extent_m)
+    xs = np.arange(lo[0], hi[0] + 1e-9, cfg.table_spacing_m)
+    ys = np.arange(lo[1], hi[1] + 1e-9, cfg.table_spacing_m)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    return np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1).astype(np.float32)
+
+
 def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Tensor, scene_points: np.ndarray,
                    cfg: OptimConfig, generator: torch.Generator) -> OptimResult:
     """Optimise hands in a test scene so their query-point features match the demo's (paper Eq. 6-7).
@@ -200,7 +221,10 @@ def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Te
     ``field_fn``: the test scene's feature field; ``target_features``: (1, Q, C)
     from :func:`demo_features`; ``scene_points``: the test scene's cloud (N, 3), world, m.
     """
-    pen_pts = torch.as_tensor(subsample(np.asarray(scene_points, dtype=np.float32), cfg.pen_points), dtype=hand.dtype)
+    pen = subsample(np.asarray(scene_points, dtype=np.float32), cfg.pen_points)
+    if cfg.table_in_pen:
+        pen = np.concatenate([pen, table_points(np.asarray(scene_points), cfg)])
+    pen_pts = torch.as_tensor(pen, dtype=hand.dtype)
     centre = np.asarray(scene_points, dtype=np.float64).mean(axis=0)
     init = initial_params(hand, centre, cfg, generator)
     target = target_features.to(hand.dtype)
