@@ -378,6 +378,7 @@ def tables_cmd(
     trials: Optional[int] = typer.Option(None, "--trials", help="Trials per row (default: the row's 10)."),
     out: Path = typer.Option(Path("results"), "--out", help="Results folder (records, tables)."),
     rebuild_only: bool = typer.Option(False, "--rebuild-only", help="Run nothing: rebuild the tables from the records."),
+    pictures: bool = typer.Option(True, "--pictures/--no-pictures", help="Draw the demo, the transferred grasp and its trajectory for each row's first seed."),
     backbone: Optional[str] = typer.Option(None, "--backbone", help="Feature backbone (default: synthetic)."),
     workers: int = typer.Option(1, "--workers", help="Trials in parallel (local processes)."),
     device: str = typer.Option("cpu", "--device", help="Torch device: cpu or cuda."),
@@ -408,6 +409,19 @@ def tables_cmd(
                 typer.echo(f"{m:>9} | {row.name}: {summarise(records)}")
     for path in write_tables(exp, out):
         typer.echo(f"wrote {path}")
+    if pictures:
+        from naf_bench.eval.pictures import transfer_figure
+        from naf_bench.eval.records import record_path, slug
+        from naf_bench.io import atomic_write_bytes
+
+        folder = ensure_writable_dir(out / "figures" / "rows")
+        for row in selected:
+            for m in methods:
+                rec = record_path(out, row.name, m, row.seeds[0])
+                if rec.is_file():
+                    path = folder / f"{slug(row.name)}__{m}.png"
+                    atomic_write_bytes(path, transfer_figure(rec, cfg))
+                    typer.echo(f"wrote {path}")
 
 
 @app.command("ablate")
