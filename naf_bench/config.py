@@ -104,19 +104,6 @@ class CloudConfig:
     """Points with fewer neighbours than this within the radius are dropped (noise, stray table pixels)."""
 
 
-def _sub_configs() -> dict[str, type]:
-    return {
-        "world": WorldConfig,
-        "camera": CameraConfig,
-        "noise": DepthNoiseConfig,
-        "cloud": CloudConfig,
-        "features": FeatureConfig,
-        "fields": FieldsConfig,
-        "robot": RobotConfig,
-        "hand": HandConfig,
-    }
-
-
 @dataclass(frozen=True)
 class BenchConfig:
     """Every stage's settings."""
