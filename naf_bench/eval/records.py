@@ -55,6 +55,10 @@ def software_versions() -> dict[str, str]:
         commit = subprocess.run(["git", "-C", str(here), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5)
         if commit.returncode == 0:
             versions["git_commit"] = commit.stdout.strip()
+            status = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no", "--", "naf_bench"],
+                                    capture_output=True, text=True, timeout=5)
+            # the commit alone does not say what ran when the package's code had uncommitted edits
+            versions["git_dirty"] = bool(status.stdout.strip()) if status.returncode == 0 else None
     except (OSError, subprocess.SubprocessError):
         pass
     return versions
