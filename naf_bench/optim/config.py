@@ -49,6 +49,10 @@ class OptimConfig:
     """Scene points used for E_pen (a deterministic subsample of the cloud)."""
     trajectory_every: int = 10
     """Keep the hand parameters every this many steps for pictures."""
+    reachable_restart: bool = True
+    """Execute the lowest-energy restart whose grasp, pre-grasp and lift poses the arm reaches without touching the
+    table, floor or pedestal (the lift test's own IK; no object geometry is used), instead of simply the lowest-energy
+    one. Not in the paper, whose energy knows nothing of the arm; applied to every method alike."""
 
 
 @dataclass(frozen=True)
