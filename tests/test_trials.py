@@ -132,3 +132,56 @@ def test_bad_run_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, messag
     assert main(argv + ["--out", str(out)]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+class _FakeReach:
+    """Stands in for the lift test's IK: only the restarts whose palm x is listed are reachable."""
+
+    def __init__(self, reachable_x):
+        self.reachable_x = [round(x, 3) for x in reachable_x]
+        self.asked = []
+
+    def reachability(self, grasp):
+        self.asked.append(round(float(grasp.position[0]), 3))
+        ok = self.asked[-1] in self.reachable_x
+        return {"grasp": "ok" if ok else "did not converge", "pregrasp": "ok" if ok else "not tried",
+                "lift": "ok" if ok else "not tried"}
+
+
+def _three_restarts(hand):
+    import numpy as np
+    import torch
+
+    from naf_bench.optim.transfer import OptimResult, select_restart
+
+    params = hand.pack(np.array([[0.1, 0, 0.2], [0.2, 0, 0.2], [0.3, 0, 0.2]]), np.repeat(np.eye(3)[None], 3, 0),
+                       np.zeros((3, 22)))
+    result = OptimResult(params=params[0], position=np.zeros(3), rotation=np.eye(3), joints=np.zeros(22), energy=0.0,
+                         terms={}, restart_energies=[3.0, 1.0, 2.0], best_restart=0, restart_params=torch.as_tensor(params),
+                         restart_terms={"feature": [3.0, 1.0, 2.0]})
+    return select_restart(hand, result, 1)
+
+
+def test_the_lowest_energy_reachable_restart_is_executed(contexts):
+    from naf_bench.eval.trials import choose_reachable
+
+    hand = contexts["dff"].hand
+    opt = _three_restarts(hand)
+    assert opt.best_restart == 1 and opt.energy == 1.0
+    reach = _FakeReach([0.1, 0.3])  # restart 1 (lowest energy) unreachable; 2 beats 0 on energy
+    chosen, checked = choose_reachable(hand, opt, reach)
+    assert chosen.best_restart == 2 and chosen.energy == 2.0 and chosen.terms == {"feature": 2.0}
+    assert abs(chosen.position[0] - 0.3) < 1e-6
+    assert [c["restart"] for c in checked] == [1, 2]
+    # nothing reachable: the lowest-energy restart stays, every restart was tried
+    chosen, checked = choose_reachable(hand, opt, _FakeReach([]))
+    assert chosen.best_restart == 1 and [c["restart"] for c in checked] == [1, 2, 0]
+
+
+def test_trial_records_which_restart_was_executed(contexts):
+    from naf_bench.eval.trials import run_trial
+
+    opt = run_trial(contexts["dff"], 0)["optimisation"]
+    checked = opt["reachability_by_restart"]
+    assert checked and checked[0]["restart"] == opt["lowest_energy_restart"]
+    assert opt["best_restart"] == checked[-1]["restart"] or opt["best_restart"] == opt["lowest_energy_restart"]

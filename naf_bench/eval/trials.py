@@ -117,6 +117,14 @@ def run_trial(ctx: RowContext, seed: int, record_mcap: Path | None = None, lift:
     generator = torch.Generator().manual_seed(int(seed))
     opt = ctx.method.transfer(ctx.hand, field, ctx.demo_features, feats.points, cfg, generator)
     timings["optimise"] = time.perf_counter() - t0
+    lowest_energy_restart = opt.best_restart
+    test, selection = None, None
+    if lift:
+        test = LiftTest(scene, scene.target, ctx.demo.target_parts, cfg)
+        if cfg.optim.reachable_restart:
+            t0 = time.perf_counter()
+            opt, selection = choose_reachable(ctx.hand, opt, test)
+            timings["select"] = time.perf_counter() - t0
     target_distance = target_part_distance(ctx, feats, opt, scene)
     record = {
         "row": ctx.row.name,
@@ -131,7 +139,9 @@ def run_trial(ctx: RowContext, seed: int, record_mcap: Path | None = None, lift:
         "backbone": cfg.features.backbone,
         "grasp": {"position": opt.position, "rotation": opt.rotation, "joints": opt.joints},
         "optimisation": {"energy": opt.energy, "terms": opt.terms, "restart_energies": opt.restart_energies,
-                         "best_restart": opt.best_restart, "palm_trajectory": [p[opt.best_restart, :3] for p in opt.trajectory]},
+                         "best_restart": opt.best_restart, "lowest_energy_restart": lowest_energy_restart,
+                         "reachability_by_restart": selection,
+                         "palm_trajectory": [p[opt.best_restart, :3] for p in opt.trajectory]},
         "query_to_target_part_m": target_distance,
         "scene_points": len(feats),
         "versions": software_versions(),
@@ -151,7 +161,6 @@ def run_trial(ctx: RowContext, seed: int, record_mcap: Path | None = None, lift:
 
         recording = TrialRecording(joint_names=list(ARM_JOINTS + HAND_JOINTS))
         recording.cloud_points, recording.cloud_colors = obs.cloud.points, obs.cloud.colors
-    test = LiftTest(scene, scene.target, ctx.demo.target_parts, cfg)
     result = test.run(Grasp(opt.position, opt.rotation, opt.joints), recording=recording)
     if recording is not None:
         recording.write(record_mcap)
@@ -161,6 +170,25 @@ def run_trial(ctx: RowContext, seed: int, record_mcap: Path | None = None, lift:
                    "semantic_success": result.semantic_success, "reason": result.reason, "measures": result.measures,
                    "timings_s": timings})
     return record
+
+
+def choose_reachable(hand, opt, test) -> tuple[object, list[dict]]:
+    """The lowest-energy restart whose poses the arm reaches (``optim.reachable_restart``), and what was checked.
+
+    Restarts are tried lowest energy first and the first reachable one wins; if none is, the lowest-energy restart
+    stays the winner (and the lift test will record it as unreachable).
+    """
+    from naf_bench.optim.transfer import restarts_by_energy, select_restart
+    from naf_bench.sim.lift import Grasp, reachable
+
+    checked = []
+    for index in restarts_by_energy(opt):
+        candidate = select_restart(hand, opt, index)
+        reasons = test.reachability(Grasp(candidate.position, candidate.rotation, candidate.joints))
+        checked.append({"restart": index, "energy": candidate.energy, "reachability": reasons})
+        if reachable(reasons):
+            return candidate, checked
+    return opt, checked
 
 
 def target_part_distance(ctx: RowContext, feats, opt, scene) -> float | None:

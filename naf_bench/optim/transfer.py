@@ -27,6 +27,7 @@ its forearm must not enter it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Callable
@@ -58,6 +59,10 @@ class OptimResult:
     restart_energies: list[float]
     """Final total energy of every restart."""
     best_restart: int
+    restart_params: torch.Tensor | None = None
+    """(restarts, 31) final parameters of every restart."""
+    restart_terms: dict[str, list[float]] = field(default_factory=dict)
+    """Final energy terms of every restart."""
     trajectory: list[np.ndarray] = field(default_factory=list)
     """(restarts, 31) parameters every ``trajectory_every`` steps."""
     energy_history: list[list[float]] = field(default_factory=list)
@@ -172,20 +177,33 @@ def optimise_hands(hand: HandModel, init: torch.Tensor, energy_fn: EnergyFn, cfg
         total = torch.nan_to_num(total, nan=float("inf"))
     trajectory.append(params.detach().cpu().numpy().copy())
     history.append(total.cpu().tolist())
-    best = int(torch.argmin(total))
-    pos, rot, joints = hand.unpack(params.detach()[best: best + 1])
-    return OptimResult(
-        params=params.detach()[best].clone(),
+    result = OptimResult(
+        params=params[0].clone(), position=np.zeros(3), rotation=np.eye(3), joints=np.zeros(0), energy=float("inf"),
+        terms={}, restart_energies=[float(e) for e in total], best_restart=0, restart_params=params.clone(),
+        restart_terms={k: [float(x) for x in v] for k, v in terms.items()}, trajectory=trajectory, energy_history=history)
+    return select_restart(hand, result, int(torch.argmin(total)))
+
+
+def select_restart(hand: HandModel, result: OptimResult, index: int) -> OptimResult:
+    """``result`` with restart ``index`` as the winner (the one whose grasp is executed)."""
+    params = result.restart_params[index: index + 1]
+    pos, rot, joints = hand.unpack(params)
+    return dataclasses.replace(
+        result,
+        params=params[0].clone(),
         position=pos[0].double().cpu().numpy(),
         rotation=_orthonormal(rot[0].double().cpu().numpy()),
         joints=joints[0].double().cpu().numpy(),
-        energy=float(total[best]),
-        terms={k: float(v[best]) for k, v in terms.items()},
-        restart_energies=[float(e) for e in total],
-        best_restart=best,
-        trajectory=trajectory,
-        energy_history=history,
+        energy=result.restart_energies[index],
+        terms={k: v[index] for k, v in result.restart_terms.items()},
+        best_restart=index,
     )
+
+
+def restarts_by_energy(result: OptimResult) -> list[int]:
+    """Indices of the restarts with a finite final energy, lowest first (ties by index)."""
+    e = np.asarray(result.restart_energies, dtype=np.float64)
+    return [int(i) for i in np.argsort(e, kind="stable") if np.isfinite(e[i])]
 
 
 def _orthonormal(r: np.ndarray) -> np.ndarray:

@@ -127,6 +127,17 @@ class _PartLookup:
         return self.labels[idx]
 
 
+def _reach_reasons(at_grasp, at_pre, at_lift) -> dict[str, str]:
+    return {"grasp": at_grasp.reason or "ok",
+            "pregrasp": (at_pre.reason or "ok") if at_pre is not None else "not tried",
+            "lift": (at_lift.reason or "ok") if at_lift is not None else "not tried"}
+
+
+def reachable(reasons: dict[str, str]) -> bool:
+    """True if every pose of :meth:`LiftTest.reachability` is reachable."""
+    return all(v == "ok" for v in reasons.values())
+
+
 class LiftTest:
     """Executes grasps in one scene. The scene's objects start at their (settled) poses.
 
@@ -225,6 +236,22 @@ class LiftTest:
 
     # -- the protocol ----------------------------------------------------------------
 
+    def _solve_poses(self, grasp: Grasp):
+        """IK for the grasp, pre-grasp and lift poses, each tried only if the one before is reachable."""
+        lc = self.lift_cfg
+        at_grasp = self.ik.solve(grasp.position, grasp.rotation, grasp.joints)
+        q_pre_hand = (1 - lc.open_fraction) * grasp.joints
+        pre_pos = grasp.pregrasp_position(lc.pregrasp_offset_m)
+        at_pre = self.ik.solve(pre_pos, grasp.rotation, q_pre_hand) if at_grasp.ok else None
+        lift_pos = grasp.position + np.array([0.0, 0.0, lc.lift_height_m])
+        at_lift = self.ik.solve(lift_pos, grasp.rotation, grasp.joints) if at_pre is not None and at_pre.ok else None
+        return at_grasp, at_pre, at_lift
+
+    def reachability(self, grasp: Grasp) -> dict[str, str]:
+        """Whether the arm reaches the grasp, pre-grasp and lift poses of ``grasp`` without touching the table, floor
+        or pedestal: {"grasp"|"pregrasp"|"lift": "ok" | why not | "not tried"}. Uses no object geometry."""
+        return _reach_reasons(*self._solve_poses(grasp))
+
     def run(self, grasp: Grasp, recording=None) -> LiftResult:
         """Execute ``grasp``; never raises for physics failures (they become ``sim_error``)."""
         t_start = time.perf_counter()
@@ -233,17 +260,10 @@ class LiftTest:
         measures: dict = {"physics": self.physics_settings()}
 
         t0 = time.perf_counter()
-        at_grasp = self.ik.solve(grasp.position, grasp.rotation, grasp.joints)
+        at_grasp, at_pre, at_lift = self._solve_poses(grasp)
         q_pre_hand = (1 - lc.open_fraction) * grasp.joints
-        pre_pos = grasp.pregrasp_position(lc.pregrasp_offset_m)
-        at_pre = self.ik.solve(pre_pos, grasp.rotation, q_pre_hand) if at_grasp.ok else None
-        lift_pos = grasp.position + np.array([0.0, 0.0, lc.lift_height_m])
-        at_lift = self.ik.solve(lift_pos, grasp.rotation, grasp.joints) if at_pre is not None and at_pre.ok else None
         timings["ik"] = time.perf_counter() - t0
-        reach = {"grasp": at_grasp.reason or "ok",
-                 "pregrasp": (at_pre.reason or "ok") if at_pre is not None else "not tried",
-                 "lift": (at_lift.reason or "ok") if at_lift is not None else "not tried"}
-        measures["reachability"] = reach
+        measures["reachability"] = _reach_reasons(at_grasp, at_pre, at_lift)
         if not at_grasp.ok:
             return self._finish("unreachable", f"grasp pose: {at_grasp.reason}", measures, timings, t_start)
 
