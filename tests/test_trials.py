@@ -98,12 +98,19 @@ def test_tables_are_rebuilt_from_records_alone(tmp_path):
     for seed, outcome in enumerate(["success", "dropped", "success"]):
         write_record(record_path(tmp_path, row.name, "naf", seed), {
             "row": row.name, "method": "naf", "seed": seed, "outcome": outcome, "success": outcome == "success",
+            "lift_success": outcome == "success",
             "backbone": "synthetic", "versions": {"naf_bench": "x", "mujoco": "y", "torch": "z"}, "config_hash": "h"})
     paths = write_tables(exp, tmp_path)
     scene_md = (tmp_path / "tables" / "scene.md").read_text()
     assert "2/3 [0.21, 0.94]" in scene_md and "10/10" in scene_md and "not run" in scene_md
     assert "dropped 1" in scene_md and "backbone: synthetic (3)" in scene_md
-    assert {p.name for p in paths} == {"scene.md", "scene.tex", "object.md", "object.tex", "functional.md", "functional.tex"}
+    assert {p.name for p in paths} == {"scene.md", "scene.tex", "object.md", "object.tex", "functional.md", "functional.tex",
+                                       "summary.md", "outcomes.png"}
+    summary = (tmp_path / "tables" / "summary.md").read_text()
+    # one row's paper count out of 10; outcome columns: slipped, dropped (1), missed, wrong_part, ...
+    assert f"| scene | NAF | 2/3 [0.21, 0.94] | 2/3 | {row.paper['naf']}/10 | 0 | 1 | 0 |" in summary
+    assert "| all | NAF | 2/3" in summary and "SparseDFF" not in summary
+    assert (tmp_path / "figures" / "outcomes.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_methods_registry_is_open_to_new_methods():

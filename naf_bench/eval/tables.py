@@ -112,8 +112,75 @@ def latex_table(experiments: Experiments, table: str, groups) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _lifted_any_part(record: dict) -> bool:
+    return bool(record.get("lift_success"))
+
+
+def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
+    """Every table's trials per method: successes (Wilson 95%), grasps that lifted the target on any part, outcomes."""
+    from naf_bench.sim.lift import OUTCOMES
+
+    failures = [o for o in OUTCOMES if o != "success"]
+    rows = {row.name: row for row in experiments.rows}
+    mine = [r for r in records if "outcome" in r and r.get("row") in rows]
+    lines = ["# Summary: every trial of the three tables, by method", "",
+             "success = lifted and on the demo's part; *lifted* = the target rose, was held and left the table, on any part.",
+             "Paper = the paper's real-robot successes over the same rows.", "",
+             "| table | method | success | lifted (any part) | paper | " + " | ".join(failures) + " |",
+             "|---|---|---|---|---|" + "---|" * len(failures)]
+    for table in (*TABLES, "all"):
+        for m in METHOD_ORDER:
+            recs = [r for r in mine if r["method"] == m and (table == "all" or rows[r["row"]].table == table)]
+            if not recs:
+                continue
+            k, n, cell = _cell(recs)
+            lifted = sum(_lifted_any_part(r) for r in recs)
+            row_names = {r["row"] for r in recs}
+            paper = sum(row.paper.get(m, 0) for row in experiments.rows if row.name in row_names)
+            outcomes = Counter(r["outcome"] for r in recs)
+            lines.append(f"| {table} | {METHOD_LABEL[m]} | {cell} | {lifted}/{n} | {paper}/{10 * len(row_names)} | "
+                         + " | ".join(str(outcomes.get(o, 0)) for o in failures) + " |")
+    lines += ["", "Produced by `naf-bench tables` from the per-trial records in `results/records/`:", ""]
+    lines += [f"- {p}" for p in provenance(mine)] if mine else ["- no records yet"]
+    return "\n".join(lines) + "\n"
+
+
+OUTCOME_COLOURS = {"success": "#2e9e57", "slipped": "#9fd39b", "dropped": "#f2b134", "missed": "#c9c9c9",
+                   "wrong_part": "#8172b2", "unreachable": "#c44e52", "penetration": "#dd8452", "sim_error": "#222222"}
+
+
+def outcomes_figure(experiments: Experiments, records: list[dict]) -> bytes:
+    """PNG: stacked bars of trial outcomes, one bar per (table, method)."""
+    from naf_bench.sim.lift import OUTCOMES
+    from naf_bench.viz import _figure, figure_png_bytes
+
+    rows = {row.name: row for row in experiments.rows}
+    mine = [r for r in records if "outcome" in r and r.get("row") in rows]
+    bars, labels = [], []
+    for table in TABLES:
+        for m in METHOD_ORDER:
+            recs = [r for r in mine if r["method"] == m and rows[r["row"]].table == table]
+            if recs:
+                bars.append(Counter(r["outcome"] for r in recs))
+                labels.append(f"{table}\n{METHOD_LABEL[m]}")
+    plt = _figure()
+    fig, ax = plt.subplots(figsize=(max(5.0, 0.75 * len(bars) + 2.5), 3.8), dpi=110)
+    bottom = np.zeros(len(bars))
+    for o in OUTCOMES:
+        vals = np.array([b.get(o, 0) for b in bars], dtype=float)
+        if vals.any():
+            ax.bar(range(len(bars)), vals, bottom=bottom, color=OUTCOME_COLOURS.get(o), label=o, width=0.7)
+            bottom += vals
+    ax.set_xticks(range(len(bars)), labels, fontsize=7)
+    ax.set_ylabel("trials")
+    ax.set_title("Lift-test outcomes of every trial (naf-bench, simulated)")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    return figure_png_bytes(fig)
+
+
 def write_tables(experiments: Experiments, results: Path) -> list[Path]:
-    """Rebuild every table under ``results/tables`` from ``results/records``; the paths written."""
+    """Rebuild every table under ``results/tables`` (and the outcomes figure) from ``results/records``; the paths written."""
     records = load_records(results)
     groups = group_records(records)
     out = Path(results) / "tables"
@@ -124,6 +191,14 @@ def write_tables(experiments: Experiments, results: Path) -> list[Path]:
             path = out / f"{table}{suffix}"
             atomic_write_bytes(path, text.encode())
             written.append(path)
+    path = out / "summary.md"
+    atomic_write_bytes(path, summary_markdown(experiments, records).encode())
+    written.append(path)
+    figures = Path(results) / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    path = figures / "outcomes.png"
+    atomic_write_bytes(path, outcomes_figure(experiments, records))
+    written.append(path)
     return written
 
 
