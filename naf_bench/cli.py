@@ -427,7 +427,7 @@ def tables_cmd(
 @app.command("ablate")
 def ablate_cmd(
     trials: Optional[int] = typer.Option(None, "--trials", help="Evaluation scenes (default: the ablation's 10)."),
-    counts: Optional[List[int]] = typer.Option(None, "--scenes", help="Numbers of pre-training scenes (default: 1 2 3 4 6)."),
+    counts: Optional[List[int]] = typer.Option(None, "--scenes", help="Numbers of pre-training scenes (default: 1 2 3 4)."),
     out: Path = typer.Option(Path("results"), "--out", help="Results folder: records in OUT/ablation/records/."),
     backbone: Optional[str] = typer.Option(None, "--backbone", help="Feature backbone (default: synthetic)."),
     device: str = typer.Option("cpu", "--device", help="Torch device: cpu or cuda."),
