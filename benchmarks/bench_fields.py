@@ -36,7 +36,7 @@ from naf_bench.features.backbones import make_backbone
 from naf_bench.fields.naf import NAFDecoder, cyclic_mnn, info_nce_pairs, key_subset
 from naf_bench.fields.registry import FIELDS
 from naf_bench.fields.show import sense_task_scene
-from naf_bench.sim.tasks import TASKS
+from naf_bench.scene.tasks import TASKS
 from naf_bench.viz import _figure, figure_png_bytes
 
 

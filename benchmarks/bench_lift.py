@@ -18,8 +18,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 
 from naf_bench.config import BenchConfig
-from naf_bench.eval.demos import demo_scene, load_demo
-from naf_bench.sim.lift import LiftTest
+from naf_bench.eval.demos import load_demo
+from naf_bench.scene.tasks import scene_for
+from naf_bench.lift.protocol import LiftTest
 from naf_bench.viz import _figure, figure_png_bytes
 
 
@@ -31,7 +32,7 @@ def main() -> None:
     args = parser.parse_args()
 
     demo = load_demo(args.demo)
-    lift = LiftTest(demo_scene(demo.task, demo.seed), demo.target, demo.target_parts, BenchConfig())
+    lift = LiftTest(scene_for(demo.task, demo.seed), demo.target, demo.target_parts, BenchConfig())
     factors, ik_s, outcomes = [], [], []
     for _ in range(args.repeats):
         result = lift.run(demo.grasp)

@@ -20,11 +20,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 
 from naf_bench.config import BenchConfig
-from naf_bench.sim.cameras import Cameras
-from naf_bench.sim.pointcloud import fuse_views, remove_isolated_points, segment_scene, voxel_downsample
-from naf_bench.sim.sensing import seed_streams
-from naf_bench.sim.tasks import TASKS
-from naf_bench.sim.world import build_world
+from naf_bench.sensing.cameras import Cameras
+from naf_bench.sensing.pointcloud import fuse_views, remove_isolated_points, segment_scene, voxel_downsample
+from naf_bench.scene.tasks import seed_streams
+from naf_bench.scene.tasks import TASKS
+from naf_bench.scene.world import build_world
 from naf_bench.viz import figure_png_bytes, _figure
 
 
@@ -38,8 +38,7 @@ def main() -> None:
     cfg = BenchConfig()
     scene_rng, noise_rng, ransac_rng = seed_streams(0, 3)
     task = TASKS.get(args.task)
-    world = build_world(task.sample_scene(scene_rng), cfg.world, cfg.camera)
-    world.settle(cfg.world.settle_time_s)
+    world = build_world(task.sample_scene(scene_rng, cfg.world), cfg.world, cfg.camera)
     stages = {"render 4 RGBD views": [], "back-project + fuse": [], "crop + RANSAC": [], "voxel + outliers": []}
     with Cameras(world, cfg.camera) as cams:
         cams.render(cfg.noise, noise_rng)  # warm-up: GL context and buffers

@@ -41,7 +41,7 @@ def _echo_table(title: str, rows: list[tuple[str, str]]) -> None:
 @app.command("list")
 def list_cmd() -> None:
     """List the registered tasks, methods and backbones."""
-    from naf_bench.sim.tasks import TASKS
+    from naf_bench.scene.tasks import TASKS
 
     _echo_table("tasks", [(n, TASKS.get(n).description) for n in TASKS])
     from naf_bench.features.backbones import BACKBONES
@@ -75,13 +75,13 @@ def render_cmd(
 ) -> None:
     """Settle a task's scene, render the four RGBD cameras and write images, the fused cloud and a preview."""
     from naf_bench.io import ensure_writable_dir
-    from naf_bench.sim.tasks import TASKS
+    from naf_bench.scene.tasks import TASKS
 
     cfg = _config(set_)
     task_obj = TASKS.get(task)  # validate everything before writing anything
     out_dir = ensure_writable_dir(out)
-    from naf_bench.sim.export import write_observation
-    from naf_bench.sim.sensing import observe
+    from naf_bench.sensing.export import write_observation
+    from naf_bench.sensing.observe import observe
 
     obs = observe(task_obj, seed, cfg)
     written = write_observation(obs, out_dir, title=f"{task} seed {seed}: {len(obs.cloud)} points")
@@ -129,10 +129,9 @@ def show_cmd(
 ) -> None:
     """A picture of settled scenes: RGB from the arm's side and parts coloured, one panel per --task."""
     from naf_bench.io import atomic_write_bytes, ensure_writable_dir
-    from naf_bench.sim.scenes import scene_picture_png
-    from naf_bench.sim.sensing import seed_streams
-    from naf_bench.sim.tasks import TASKS
-    from naf_bench.sim.world import build_world
+    from naf_bench.scene.pictures import scene_picture_png
+    from naf_bench.scene.tasks import TASKS, scene_for
+    from naf_bench.scene.world import build_world
 
     cfg = _config(set_)
     refs, seen = [], {}
@@ -145,9 +144,7 @@ def show_cmd(
     ensure_writable_dir(out.parent if str(out.parent) else Path("."))
     panels = []
     for t, s in refs:
-        scene = t.sample_scene(seed_streams(s, 3)[0])  # the scene stream observe() uses
-        world = build_world(scene, cfg.world, cfg.camera)
-        world.settle(cfg.world.settle_time_s)
+        world = build_world(scene_for(t, s, cfg.world), cfg.world, cfg.camera)
         panels.append((f"{t.name}:{s}", world))
     atomic_write_bytes(out, scene_picture_png(panels, title=title))
     typer.echo(f"wrote {out}")
@@ -169,7 +166,7 @@ def field_cmd(
     import dataclasses
 
     from naf_bench.io import ensure_writable_dir
-    from naf_bench.sim.tasks import TASKS
+    from naf_bench.scene.tasks import TASKS
 
     cfg = _config(set_)
     _set_threads(threads)
@@ -200,7 +197,7 @@ def _field_demo(task: str, demo: Optional[str]):
     from naf_bench.eval.demos import demo_path, load_demo
     from naf_bench.eval.experiments import load_experiments
     from naf_bench.fields.show import DemoHand
-    from naf_bench.sim.tasks import TASKS
+    from naf_bench.scene.tasks import TASKS
 
     if demo is not None and demo.lower() == "none":
         return None
@@ -235,7 +232,7 @@ def make_demos_cmd(
 
 @app.command("lift")
 def lift_cmd(
-    demo: str = typer.Option(..., "--demo", help="Demo name (see tasks/experiments.toml)."),
+    demo: str = typer.Option(..., "--demo", help="Demo name (see experiments/paper.toml)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Scene seed (default: the demo's own)."),
     record: Optional[Path] = typer.Option(None, "--record", help="Write the executed trial as MCAP (Foxglove) and a PNG of the final grasp beside it."),
     set_: Optional[List[str]] = SetOption,
@@ -261,7 +258,7 @@ def robot_figures_cmd(
     set_: Optional[List[str]] = SetOption,
 ) -> None:
     """Draw the UR10e + Shadow Hand at the table (robot.png) and the hand's query points (hand_query_points.png)."""
-    from naf_bench.sim.robot_figures import write_robot_figures
+    from naf_bench.robot.figures import write_robot_figures
 
     for path in write_robot_figures(_config(set_), out):
         typer.echo(f"wrote {path}")
@@ -336,7 +333,7 @@ def run_cmd(
 
     cfg = _trial_setup(method, backbone, device, set_, plugin)
     exp = load_experiments()
-    from naf_bench.sim.tasks import TASKS
+    from naf_bench.scene.tasks import TASKS
 
     TASKS.get(task)
     rows = exp.rows_for_test(task)

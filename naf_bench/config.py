@@ -22,8 +22,8 @@ from naf_bench.features.config import FeatureConfig
 from naf_bench.fields.config import FieldsConfig
 from naf_bench.hand.config import HandConfig
 from naf_bench.optim.config import OptimConfig, SynthesisConfig
-from naf_bench.sim.lift_config import LiftConfig
-from naf_bench.sim.robot_config import RobotConfig
+from naf_bench.lift.config import LiftConfig
+from naf_bench.robot.config import RobotConfig
 
 
 @dataclass(frozen=True)

@@ -19,8 +19,8 @@ def noiseless_config() -> BenchConfig:
 @pytest.fixture(scope="session")
 def primitives_clean(noiseless_config):
     """The primitives scene (seed 0) sensed without depth noise."""
-    from naf_bench.sim.sensing import observe
-    from naf_bench.sim.tasks import TASKS
+    from naf_bench.sensing.observe import observe
+    from naf_bench.scene.tasks import TASKS
 
     return observe(TASKS.get("primitives"), 0, noiseless_config)
 
@@ -28,7 +28,7 @@ def primitives_clean(noiseless_config):
 @pytest.fixture(scope="session")
 def primitives_noisy():
     """The primitives scene (seed 0) sensed with the default depth-noise model."""
-    from naf_bench.sim.sensing import observe
-    from naf_bench.sim.tasks import TASKS
+    from naf_bench.sensing.observe import observe
+    from naf_bench.scene.tasks import TASKS
 
     return observe(TASKS.get("primitives"), 0, BenchConfig())

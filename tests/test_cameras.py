@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from naf_bench.config import CameraConfig, DepthNoiseConfig
-from naf_bench.sim.cameras import apply_depth_noise, camera_layout
+from naf_bench.scene.camera_rig import camera_layout
+from naf_bench.sensing.cameras import apply_depth_noise
 
 CAMERAS = camera_layout(CameraConfig())
 CAM_IDS = [c.name for c in CAMERAS]
@@ -87,7 +88,7 @@ def test_fused_cloud_sees_the_object_from_all_four_sides(primitives_clean):
 
 @pytest.mark.parametrize("scene", ["primitives_clean", "primitives_noisy"], ids=["noise-off", "noise-on"])
 def test_ransac_removes_table_and_keeps_objects(scene, request):
-    from naf_bench.sim.pointcloud import crop_workspace, remove_table_plane
+    from naf_bench.sensing.pointcloud import crop_workspace, remove_table_plane
 
     obs = request.getfixturevalue(scene)
     cfg = obs.world.scene  # noqa: F841 (the config below is the default)

@@ -21,8 +21,9 @@ from naf_bench.features.pointscenes import toy_scene
 from naf_bench.features.sparsedff import cross_view_pairs, cross_view_votes, prune_by_votes, refine, train_refiner
 from naf_bench.features.synthetic import FixedCodes, clean_codes, part_frames, pool_patches
 from naf_bench.objects.parts import part_id
-from naf_bench.sim.cameras import RGBDView, camera_layout
-from naf_bench.sim.pointcloud import PointCloud
+from naf_bench.scene.camera_rig import camera_layout
+from naf_bench.sensing.cameras import RGBDView
+from naf_bench.sensing.pointcloud import PointCloud
 
 
 # ---------------------------------------------------------------- feature maps

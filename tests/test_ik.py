@@ -12,10 +12,10 @@ from naf_bench.errors import NafBenchError
 from naf_bench.hand import constants as C
 from naf_bench.hand.mjcf import hand_joint_ranges
 from naf_bench.hand.model import HandModel
-from naf_bench.sim.arm_ik import HOME_ARM_QPOS, ArmIK
-from naf_bench.sim.robot import RobotIndex, robot_attacher
-from naf_bench.sim.tasks import PrimitivesTask
-from naf_bench.sim.world import build_world
+from naf_bench.robot.arm_ik import HOME_ARM_QPOS, ArmIK
+from naf_bench.robot.model import RobotIndex, robot_attacher
+from naf_bench.scene.tasks import PrimitivesTask
+from naf_bench.scene.world import build_world
 
 
 def _frame(fingers, palm_normal) -> np.ndarray:

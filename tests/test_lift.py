@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from naf_bench.config import BenchConfig
-from naf_bench.eval.demos import demo_scene, load_demo
-from naf_bench.sim.lift import OUTCOMES, Grasp, LiftTest
+from naf_bench.eval.demos import load_demo
+from naf_bench.scene.tasks import scene_for
+from naf_bench.lift.protocol import OUTCOMES, Grasp, LiftTest
 
 
 @pytest.fixture(scope="module")
@@ -15,7 +16,7 @@ def demo():
 
 @pytest.fixture(scope="module")
 def lift(demo):
-    return LiftTest(demo_scene(demo.task, demo.seed), demo.target, demo.target_parts, BenchConfig())
+    return LiftTest(scene_for(demo.task, demo.seed), demo.target, demo.target_parts, BenchConfig())
 
 
 def _without_timings(result):
@@ -45,7 +46,7 @@ def test_grasp_in_empty_air_is_missed(lift, demo):
 
 
 def test_good_grasp_on_a_distractor_is_wrong_part(demo):
-    other = LiftTest(demo_scene(demo.task, demo.seed), "sphere", ["body"], BenchConfig())
+    other = LiftTest(scene_for(demo.task, demo.seed), "sphere", ["body"], BenchConfig())
     result = other.run(demo.grasp)
     assert result.outcome == "wrong_part", result.reason
     assert result.measures["height_gain_by_object_m"]["cylinder"] >= 0.15
@@ -70,7 +71,7 @@ def test_physics_blow_up_is_an_outcome_not_a_crash(demo):
     from naf_bench.config import apply_overrides
 
     cfg = apply_overrides(BenchConfig(), ["robot.hand_kp_scale=1e9", "robot.hand_forcerange_scale=1e9"])
-    result = LiftTest(demo_scene(demo.task, demo.seed), demo.target, demo.target_parts, cfg).run(demo.grasp)
+    result = LiftTest(scene_for(demo.task, demo.seed), demo.target, demo.target_parts, cfg).run(demo.grasp)
     assert result.outcome in OUTCOMES
     assert result.outcome == "sim_error" and "diverged" in result.reason, result.reason
 
@@ -81,9 +82,9 @@ def test_bad_grasp_and_target_input_raise_clear_errors(demo):
     with pytest.raises(NafBenchError, match="joints"):
         Grasp(np.zeros(3), np.eye(3), np.zeros(5))
     with pytest.raises(NafBenchError, match="no object 'unicorn'"):
-        LiftTest(demo_scene(demo.task, demo.seed), "unicorn", ["body"], BenchConfig())
+        LiftTest(scene_for(demo.task, demo.seed), "unicorn", ["body"], BenchConfig())
     with pytest.raises(NafBenchError, match="target parts"):
-        LiftTest(demo_scene(demo.task, demo.seed), "cylinder", ["wing"], BenchConfig())
+        LiftTest(scene_for(demo.task, demo.seed), "cylinder", ["wing"], BenchConfig())
 
 
 def test_lift_cli_prints_the_record_and_writes_mcap(tmp_path, capsys):

@@ -8,7 +8,7 @@ import pytest
 from PIL import Image
 
 from naf_bench.cli import main
-from naf_bench.sim.pointcloud import read_ply
+from naf_bench.sensing.pointcloud import read_ply
 
 
 def _digest(folder: Path) -> dict[str, str]:

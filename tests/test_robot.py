@@ -12,7 +12,7 @@ from naf_bench.config import BenchConfig, CameraConfig, WorldConfig, apply_overr
 from naf_bench.errors import NafBenchError
 from naf_bench.hand import constants as C
 from naf_bench.hand.mjcf import hand_joint_ranges, hand_xml
-from naf_bench.sim.robot import (
+from naf_bench.robot.model import (
     ARM_ACTUATORS,
     ARM_BASE_BODY,
     ARM_JOINTS,
@@ -25,8 +25,8 @@ from naf_bench.sim.robot import (
     hand_ctrl_from_joints,
     robot_attacher,
 )
-from naf_bench.sim.tasks import PrimitivesTask
-from naf_bench.sim.world import Scene, build_spec, build_world
+from naf_bench.scene.tasks import PrimitivesTask
+from naf_bench.scene.world import Scene, build_spec, build_world
 
 UR10E_MASSES_KG = (7.369, 13.051, 3.989, 2.1, 1.98, 0.615)
 """Published UR10e link masses."""
@@ -167,7 +167,7 @@ def test_hand_root_is_rigid_on_the_flange(empty_world):
 
 def test_arm_holds_and_tracks_its_targets(empty_world):
     """Gravity on, 1 s at rest then a 1 s move: the arm ends within 1e-3 rad of its targets, the palm within 1 mm."""
-    from naf_bench.sim.arm_ik import HOME_ARM_QPOS, REACH_FORWARD_ARM_QPOS
+    from naf_bench.robot.arm_ik import HOME_ARM_QPOS, REACH_FORWARD_ARM_QPOS
 
     model = empty_world.model
     data = mujoco.MjData(model)
@@ -190,7 +190,7 @@ def test_arm_holds_and_tracks_its_targets(empty_world):
 
 
 def test_fingers_reach_their_targets_and_j0_follows_the_tendon(empty_world):
-    from naf_bench.sim.arm_ik import HOME_ARM_QPOS
+    from naf_bench.robot.arm_ik import HOME_ARM_QPOS
 
     model = empty_world.model
     data = mujoco.MjData(model)

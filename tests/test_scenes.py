@@ -10,18 +10,12 @@ from naf_bench.config import WorldConfig, CameraConfig
 from naf_bench.errors import NafBenchError
 from naf_bench.objects.library import load_object
 from naf_bench.objects.parts import part_id
-from naf_bench.sim.scenes import (
-    PACKAGE_TASKS_DIR,
-    SUPPORT_NAME,
-    SceneTask,
-    load_task_file,
-    object_surface_world,
-    part_exposure,
-    rest_report,
-)
-from naf_bench.sim.sensing import seed_streams
-from naf_bench.sim.tasks import TASKS
-from naf_bench.sim.world import build_world
+from naf_bench.scene.placement import SceneTask
+from naf_bench.scene.settle import SUPPORT_NAME, object_surface_world, part_exposure, rest_report
+from naf_bench.paths import TASKS_DIR
+from naf_bench.scene.taskfile import load_task_file
+from naf_bench.scene.tasks import TASKS, scene_for
+from naf_bench.scene.world import build_world
 
 REQUIRED = ["monkey_in_context", "horse_in_context", "giraffe", "rhino", "horse", "thor_hammer", "rubber_mallet",
             "nail_hammer", "monkey", "dinosaur"]
@@ -44,7 +38,7 @@ PAPER_ROWS = [
 
 
 def _scene(name: str, seed: int):
-    return TASKS.get(name).sample_scene(seed_streams(seed, 3)[0])
+    return scene_for(name, seed)
 
 
 @pytest.fixture(scope="module")
@@ -225,7 +219,7 @@ def test_invalid_toml_is_a_clear_error(tmp_path):
 
 
 def test_every_package_task_file_is_documented():
-    readme = (PACKAGE_TASKS_DIR / "README.md").read_text()
+    readme = (TASKS_DIR / "README.md").read_text()
     for name in SCENE_TASKS:
         assert f"`{name}`" in readme
 
@@ -242,7 +236,7 @@ def test_target_surface_in_the_world_frame_after_settling(settled):
 
 
 def test_render_horse_in_context_cloud_carries_part_ids(tmp_path):
-    from naf_bench.sim.pointcloud import read_ply
+    from naf_bench.sensing.pointcloud import read_ply
 
     assert main(["render", "--task", "horse_in_context", "--seed", "3", "--out", str(tmp_path)]) == 0
     cloud = read_ply(tmp_path / "cloud.ply")

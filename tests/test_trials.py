@@ -8,7 +8,7 @@ from naf_bench.config import BenchConfig, apply_overrides
 from naf_bench.eval.experiments import Row, SceneRef
 from naf_bench.eval.records import record_path
 from naf_bench.methods import METHODS
-from naf_bench.sim.lift import OUTCOMES
+from naf_bench.lift.protocol import OUTCOMES
 
 # A tiny row on the primitives scene: one pre-training scene, the committed smoke demo, few optimisation steps.
 ROW = Row("test/primitives", "scene", (SceneRef("primitives", 1),), "primitives_cylinder", "primitives", (0, 1), {})

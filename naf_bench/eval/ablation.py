@@ -8,7 +8,6 @@ cloud; no lift test runs.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Callable
 

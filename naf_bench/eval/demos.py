@@ -20,19 +20,18 @@ import torch
 
 from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
-from naf_bench.eval.experiments import DemoSpec, load_experiments, tasks_dir
+from naf_bench.eval.experiments import DemoSpec, load_experiments
 from naf_bench.eval.records import software_versions
+from naf_bench.paths import DEMOS_DIR
 from naf_bench.io import atomic_write_bytes, atomic_write_json, atomic_write_png
 from naf_bench.objects.parts import PART_NAMES
-from naf_bench.sim.geometry import sample_surface
-from naf_bench.sim.lift import Grasp, LiftResult, LiftTest
-from naf_bench.sim.scenes import object_surface_world
-from naf_bench.sim.sensing import seed_streams
-from naf_bench.sim.tasks import TASKS
-from naf_bench.sim.world import Scene
+from naf_bench.geometry import sample_surface
+from naf_bench.lift.protocol import Grasp, LiftResult, LiftTest
+from naf_bench.scene.settle import object_surface_world
+from naf_bench.scene.tasks import TASKS, scene_for
+from naf_bench.scene.world import Scene
 
-DEMO_DIR = tasks_dir() / "demos"
-"""Where the synthesised demos are committed."""
+DEMO_DIR = DEMOS_DIR
 
 
 @dataclass(frozen=True)
@@ -47,11 +46,6 @@ class Demo:
     grasp: Grasp
     data: dict
     """The whole stored record (synthesis energies, the lift measures)."""
-
-
-def demo_scene(task_name: str, seed: int) -> Scene:
-    """The settled scene of ``task_name`` with ``seed``: the same stream :func:`naf_bench.sim.sensing.observe` uses."""
-    return TASKS.get(task_name).sample_scene(seed_streams(seed, 3)[0])
 
 
 def demo_path(name: str, folder: Path = DEMO_DIR) -> Path:
@@ -100,7 +94,7 @@ def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None]
     from naf_bench.optim.synthesis import synthesise_candidates
 
     syn_cfg = cfg.synthesis
-    scene = demo_scene(spec.task, spec.seed)
+    scene = scene_for(spec.task, spec.seed, cfg.world)
     target = _target_name(spec, scene)
     lift = LiftTest(scene, target, spec.target_parts, cfg)
     rng = np.random.default_rng(spec.seed)
@@ -136,7 +130,7 @@ def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None]
 
 def demo_picture(lift: LiftTest, grasp: Grasp, title: str) -> bytes:
     """Two panels: the grasp pose (placed kinematically) and the end of the hold (after a fresh lift test)."""
-    from naf_bench.sim.robot import render_free_camera
+    from naf_bench.robot.model import render_free_camera
     from naf_bench.viz import _figure, figure_png_bytes
 
     target_pos = lift.world.data.xpos[lift.world.model.body(lift.target).id].copy()
@@ -186,16 +180,16 @@ def replay_demo(name: str, cfg: BenchConfig, seed: int | None = None, record_pat
     (``record_path``) with a picture of the final state beside it (same name, ``.png``)."""
     from naf_bench.eval.recording import TrialRecording
     from naf_bench.hand.constants import HAND_JOINTS
-    from naf_bench.sim.robot import ARM_JOINTS
+    from naf_bench.robot.model import ARM_JOINTS
 
     demo = load_demo(name)
-    scene = demo_scene(demo.task, demo.seed if seed is None else seed)
+    scene = scene_for(demo.task, demo.seed if seed is None else seed, cfg.world)
     lift = LiftTest(scene, demo.target, demo.target_parts, cfg)
     recording = TrialRecording(joint_names=list(ARM_JOINTS + HAND_JOINTS)) if record_path is not None else None
     result = lift.run(demo.grasp, recording=recording)
     if recording is not None:
-        from naf_bench.sim.robot import render_free_camera
-        from naf_bench.sim.sensing import observe
+        from naf_bench.robot.model import render_free_camera
+        from naf_bench.sensing.observe import observe
 
         # the final state (end of the hold) as a picture beside the recording
         end = lift.world.data.xpos[lift.world.model.body(demo.target).id].copy()

@@ -1,4 +1,4 @@
-"""The paper's experiments as named rows, read from ``tasks/experiments.toml``."""
+"""The paper's experiments as named rows, read from ``experiments/paper.toml``."""
 
 from __future__ import annotations
 
@@ -8,14 +8,10 @@ from functools import lru_cache
 from pathlib import Path
 
 from naf_bench.errors import NafBenchError
+from naf_bench.paths import EXPERIMENTS_FILE
 
 TABLES = ("scene", "object", "functional")
 """The paper's three success tables."""
-
-
-def tasks_dir() -> Path:
-    """The project's ``tasks/`` folder (the package is installed editable from the repository)."""
-    return Path(__file__).resolve().parents[2] / "tasks"
 
 
 @dataclass(frozen=True)
@@ -162,8 +158,8 @@ def parse_experiments(data: dict, source: str) -> Experiments:
 
 
 def load_experiments(path: Path | None = None) -> Experiments:
-    """Read and validate the experiments file (default ``tasks/experiments.toml``)."""
-    path = Path(path) if path is not None else tasks_dir() / "experiments.toml"
+    """Read and validate the experiments file (default ``experiments/paper.toml``)."""
+    path = Path(path) if path is not None else EXPERIMENTS_FILE
     return _load_cached(str(path.resolve()))
 
 

@@ -118,7 +118,7 @@ def _lifted_any_part(record: dict) -> bool:
 
 def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
     """Every table's trials per method: successes (Wilson 95%), grasps that lifted the target on any part, outcomes."""
-    from naf_bench.sim.lift import OUTCOMES
+    from naf_bench.lift.protocol import OUTCOMES
 
     failures = [o for o in OUTCOMES if o != "success"]
     rows = {row.name: row for row in experiments.rows}
@@ -151,7 +151,7 @@ OUTCOME_COLOURS = {"success": "#2e9e57", "slipped": "#9fd39b", "dropped": "#f2b1
 
 def outcomes_figure(experiments: Experiments, records: list[dict]) -> bytes:
     """PNG: stacked bars of trial outcomes, one bar per (table, method)."""
-    from naf_bench.sim.lift import OUTCOMES
+    from naf_bench.lift.protocol import OUTCOMES
     from naf_bench.viz import _figure, figure_png_bytes
 
     rows = {row.name: row for row in experiments.rows}

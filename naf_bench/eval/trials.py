@@ -31,7 +31,7 @@ import torch
 from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
 from naf_bench.eval.demos import Demo, load_demo
-from naf_bench.eval.experiments import Row, SceneRef
+from naf_bench.eval.experiments import Row
 from naf_bench.eval.records import read_record, record_path, software_versions, write_record
 from naf_bench.io import to_json
 from naf_bench.objects.parts import PART_NAMES
@@ -45,8 +45,8 @@ def config_hash(cfg: BenchConfig) -> str:
 def sense(task_name: str, seed: int, cfg: BenchConfig, backbone):
     """Observe one scene of a task and compute its per-point features: (observation, SceneFeatures, seconds by stage)."""
     from naf_bench.features.backproject import feature_rng, observation_features
-    from naf_bench.sim.sensing import observe
-    from naf_bench.sim.tasks import TASKS
+    from naf_bench.sensing.observe import observe
+    from naf_bench.scene.tasks import TASKS
 
     t0 = time.perf_counter()
     obs = observe(TASKS.get(task_name), seed, cfg)
@@ -103,7 +103,7 @@ def prepare_row(row: Row, method_name: str, cfg: BenchConfig, device: str = "cpu
 
 def run_trial(ctx: RowContext, seed: int, record_mcap: Path | None = None, lift: bool = True) -> dict:
     """One trial of ``ctx.row`` with ``seed``; the record (not yet written)."""
-    from naf_bench.sim.lift import Grasp, LiftTest
+    from naf_bench.lift.protocol import Grasp, LiftTest
 
     cfg = ctx.cfg
     timings: dict[str, float] = {}
@@ -157,7 +157,7 @@ def run_trial(ctx: RowContext, seed: int, record_mcap: Path | None = None, lift:
     if record_mcap is not None:
         from naf_bench.eval.recording import TrialRecording
         from naf_bench.hand.constants import HAND_JOINTS
-        from naf_bench.sim.robot import ARM_JOINTS
+        from naf_bench.robot.model import ARM_JOINTS
 
         recording = TrialRecording(joint_names=list(ARM_JOINTS + HAND_JOINTS))
         recording.cloud_points, recording.cloud_colors = obs.cloud.points, obs.cloud.colors
@@ -179,7 +179,7 @@ def choose_reachable(hand, opt, test) -> tuple[object, list[dict]]:
     stays the winner (and the lift test will record it as unreachable).
     """
     from naf_bench.optim.transfer import restarts_by_energy, select_restart
-    from naf_bench.sim.lift import Grasp, reachable
+    from naf_bench.lift.protocol import Grasp, reachable
 
     checked = []
     for index in restarts_by_energy(opt):
@@ -301,6 +301,3 @@ def summarise(records: list[dict]) -> str:
     outcomes = Counter(r.get("outcome") for r in records)
     return f"{format_rate(k, n)} success; outcomes: " + ", ".join(f"{o} {c}" for o, c in outcomes.most_common())
 
-
-def parse_scene_refs(texts: list[str]) -> tuple[SceneRef, ...]:
-    return tuple(SceneRef.parse(t, "--pretrain") for t in texts)

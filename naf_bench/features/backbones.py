@@ -19,7 +19,7 @@ import numpy as np
 
 from naf_bench.features.config import FeatureConfig
 from naf_bench.registry import Registry
-from naf_bench.sim.cameras import RGBDView
+from naf_bench.sensing.cameras import RGBDView
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ import numpy as np
 
 from naf_bench.features.backbones import Backbone, FeatureMap
 from naf_bench.features.config import FeatureConfig
-from naf_bench.sim.cameras import RGBDView
-from naf_bench.sim.pointcloud import PointCloud
+from naf_bench.sensing.cameras import RGBDView
+from naf_bench.sensing.pointcloud import PointCloud
 
 
 @dataclass(frozen=True)
@@ -105,7 +105,7 @@ def scene_features(cloud: PointCloud, views: list[RGBDView], backbone: Backbone,
     """Run ``backbone`` over the views and carry its features onto ``cloud``'s points.
 
     ``cloud`` must come from ``views`` (its view ids and pixels index them),
-    as :func:`naf_bench.sim.sensing.observe` returns them.
+    as :func:`naf_bench.sensing.observe.observe` returns them.
     """
     if len(cloud) == 0:
         raise ValueError("the scene cloud is empty: nothing to compute features for")
@@ -120,10 +120,10 @@ def scene_features(cloud: PointCloud, views: list[RGBDView], backbone: Backbone,
 
 def feature_rng(scene_seed: int) -> np.random.Generator:
     """The generator for a scene's backbone noise: a fourth stream of the scene seed, independent of the three
-    :func:`naf_bench.sim.sensing.observe` draws from it."""
+    :func:`naf_bench.sensing.observe.observe` draws from it."""
     return np.random.default_rng(np.random.SeedSequence(scene_seed).spawn(4)[3])
 
 
 def observation_features(obs, backbone: Backbone, cfg: FeatureConfig, rng: np.random.Generator) -> SceneFeatures:
-    """:func:`scene_features` of a :class:`naf_bench.sim.sensing.Observation` (its object cloud and views)."""
+    """:func:`scene_features` of a :class:`naf_bench.sensing.observe.Observation` (its object cloud and views)."""
     return scene_features(obs.cloud, obs.views, backbone, cfg, rng)

@@ -20,7 +20,7 @@ import numpy as np
 from naf_bench.errors import NafBenchError
 from naf_bench.features.backbones import BACKBONES, Backbone, FeatureMap
 from naf_bench.features.config import FeatureConfig
-from naf_bench.sim.cameras import RGBDView
+from naf_bench.sensing.cameras import RGBDView
 
 MODEL_IDS = {"vits14": "facebook/dinov2-small", "vitb14": "facebook/dinov2-base"}
 """Hugging Face model ids of the supported variants."""

@@ -34,7 +34,7 @@ TOY_PARTS = (
 CAMERA_AZIMUTHS = np.deg2rad([45.0, 135.0, 225.0, 315.0])
 """The four corner cameras' directions seen from the table centre."""
 CAMERA_POSITIONS = np.array([[0.5 * np.sqrt(2) * np.cos(a), 0.5 * np.sqrt(2) * np.sin(a), 1.0] for a in CAMERA_AZIMUTHS])
-"""The corner cameras, 1 m above the table corners (m), as naf_bench.sim.cameras places them."""
+"""The corner cameras, 1 m above the table corners (m), as naf_bench.sensing.cameras places them."""
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,8 @@ import numpy as np
 from naf_bench.features.backbones import BACKBONES, Backbone, FeatureMap
 from naf_bench.features.config import FeatureConfig, SyntheticBackboneConfig
 from naf_bench.objects.parts import PART_NAMES
-from naf_bench.sim.cameras import RGBDView
+from naf_bench.scene.world import TABLE_OBJECT_ID
+from naf_bench.sensing.cameras import RGBDView
 
 POSITION_FREQUENCIES = 16
 """Random Fourier features of the in-part position (before projection to C channels)."""
@@ -134,7 +135,7 @@ def clean_codes(points: np.ndarray, object_ids: np.ndarray, part_ids: np.ndarray
     """
     out = np.zeros((len(points), codes.dim))
     out[object_ids < 0] = codes.background
-    out[object_ids == 0] = codes.table
+    out[object_ids == TABLE_OBJECT_ID] = codes.table
     for (obj, part), (centre, axis, half, radial_ext) in frames.items():
         sel = (object_ids == obj) & (part_ids == part)
         if not sel.any():
@@ -203,7 +204,7 @@ class SyntheticBackbone(Backbone):
             H, W = view.depth.shape
             image = np.empty((H, W, self.dim), dtype=np.float32)
             image[:] = self.codes.background
-            image[view.object_id == 0] = self.codes.table
+            image[view.object_id == TABLE_OBJECT_ID] = self.codes.table
             # Object pixels without valid depth (edge dropouts) still show the object: part and object codes only.
             for obj, part in zip(*np.unique(np.stack([view.object_id, view.part_id])[:, ~mask & (view.object_id >= 1)], axis=1)):
                 code = self.scfg.part_weight * self.codes.part_code(PART_NAMES[part])

@@ -51,7 +51,7 @@ from naf_bench.errors import NafBenchError
 from naf_bench.features.backproject import SceneFeatures
 from naf_bench.fields.base import FeatureField, FieldKind, Pretrained
 from naf_bench.fields.config import FieldsConfig, IDWConfig, NAFConfig
-from naf_bench.fields.idw import farthest_point_sampling, idw_interpolate
+from naf_bench.fields.idw import farthest_point_sampling
 from naf_bench.fields.registry import FIELDS
 
 MAX_SHARPNESS = 4.0

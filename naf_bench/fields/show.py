@@ -35,7 +35,7 @@ DEFAULT_PRETRAIN_SEEDS = (1000, 1001, 1002, 1003)
 
 def sense_task_scene(task, seed: int, cfg: BenchConfig, backbone: Backbone) -> SceneFeatures:
     """Observe one seed of a task and compute its per-point features."""
-    from naf_bench.sim.sensing import observe
+    from naf_bench.sensing.observe import observe
 
     return observation_features(observe(task, seed, cfg), backbone, cfg.features, feature_rng(seed))
 

@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from naf_bench.errors import NafBenchError
+from naf_bench.geometry import axis_angle_quat
 from naf_bench.hand.constants import HAND_JOINTS, HAND_MOUNT_BODY, PREFIX, WRIST_JOINTS
 
 # Elements of shared.xml / shared_asset.xml the hand alone needs; the rest
@@ -77,12 +78,6 @@ def hand_xml() -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def _axis_angle_quat(axis, angle: float) -> np.ndarray:
-    quat = np.zeros(4)
-    mujoco.mju_axisAngle2Quat(quat, np.asarray(axis, dtype=np.float64), float(angle))
-    return quat
-
-
 def lock_wrist(spec: mujoco.MjSpec, angles_rad: tuple[float, float]) -> None:
     """Remove the wrist joints WRJ1, WRJ0 of a bare hand spec (see :func:`bare_hand_spec`) with their
     tendons, actuators and sensors, fixing their child bodies at ``angles_rad`` (WRJ1, WRJ0) in radians.
@@ -102,7 +97,7 @@ def lock_wrist(spec: mujoco.MjSpec, angles_rad: tuple[float, float]) -> None:
         if np.any(np.asarray(joint.pos) != 0):
             raise NafBenchError(f"cannot lock {name}: its anchor is not at its body's origin")
         rotated = np.zeros(4)
-        mujoco.mju_mulQuat(rotated, np.asarray(body.quat, dtype=np.float64), _axis_angle_quat(joint.axis, angle))
+        mujoco.mju_mulQuat(rotated, np.asarray(body.quat, dtype=np.float64), axis_angle_quat(joint.axis, angle))
         body.quat = rotated.tolist()
         for tendon in list(spec.tendons):
             if tendon.name.startswith(f"T_{short}"):

@@ -27,7 +27,6 @@ from typing import Callable
 
 import numpy as np
 
-import naf_bench
 from naf_bench.errors import NafBenchError
 from naf_bench.io import atomic_write_bytes, atomic_write_json
 from naf_bench.objects import animals, distractors, tools  # noqa: F401  (they register the categories)
@@ -35,8 +34,9 @@ from naf_bench.objects.build import BuiltObject, CollisionConfig, build_object
 from naf_bench.objects.generator import CATEGORIES, Category
 from naf_bench.objects.model import ObjectModel, PartMesh
 from naf_bench.objects.parts import PART_NAMES
+from naf_bench.paths import ASSETS_DIR
 
-ASSET_DIR = Path(naf_bench.__file__).resolve().parents[1] / "assets" / "objects"
+ASSET_DIR = ASSETS_DIR / "objects"
 """The committed assets of the installed (editable) package."""
 INDEX_NAME = "index.json"
 

@@ -22,20 +22,14 @@ import numpy as np
 
 from naf_bench.io import atomic_write_bytes, atomic_write_json, atomic_write_png
 from naf_bench.objects.parts import PART_NAMES
-from naf_bench.sim.pointcloud import write_ply
-from naf_bench.sim.sensing import Observation
+from naf_bench.sensing.observe import Observation
+from naf_bench.sensing.pointcloud import write_ply
 from naf_bench.viz import cloud_preview
 
 
 def encode_segmentation(object_id: np.ndarray, part_id: np.ndarray) -> np.ndarray:
     """16-bit label image: (object id + 1) * 256 + part id."""
     return ((object_id.astype(np.int64) + 1) * 256 + part_id.astype(np.int64)).astype(np.uint16)
-
-
-def decode_segmentation(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse of :func:`encode_segmentation`: (object id, part id)."""
-    labels = labels.astype(np.int64)
-    return (labels // 256 - 1).astype(np.int32), (labels % 256).astype(np.int16)
 
 
 def write_observation(obs: Observation, out: Path, title: str = "") -> list[Path]:

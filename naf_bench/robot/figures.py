@@ -13,10 +13,10 @@ import numpy as np
 from naf_bench.config import BenchConfig
 from naf_bench.hand.constants import FINGER_LINKS
 from naf_bench.io import atomic_write_bytes, ensure_writable_dir
-from naf_bench.sim.arm_ik import ArmIK
-from naf_bench.sim.robot import RobotIndex, render_free_camera, robot_attacher
-from naf_bench.sim.tasks import PrimitivesTask
-from naf_bench.sim.world import build_world
+from naf_bench.robot.arm_ik import ArmIK
+from naf_bench.robot.model import RobotIndex, render_free_camera, robot_attacher
+from naf_bench.scene.tasks import PrimitivesTask
+from naf_bench.scene.world import build_world
 from naf_bench.viz import _figure, figure_png_bytes
 
 PALM_DOWN_FINGERS_X = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])

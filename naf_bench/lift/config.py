@@ -1,4 +1,4 @@
-"""Settings of the lift test (kept apart from naf_bench.sim.lift so the config imports stay light)."""
+"""Settings of the lift test (kept apart from naf_bench.lift.protocol so the config imports stay light)."""
 
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ import numpy as np
 from naf_bench.config import CameraConfig, WorldConfig
 from naf_bench.objects.model import ObjectModel
 from naf_bench.objects.parts import part_id
-from naf_bench.sim.cameras import camera_layout
+from naf_bench.scene.camera_rig import camera_layout
 
 VISUAL_GROUP = 1
 """Geom group of visual (rendered, non-colliding) geoms."""

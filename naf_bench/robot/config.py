@@ -1,6 +1,6 @@
 """Settings of the robot (UR10e + Shadow Hand): placement, gains, wrist lock, arm IK.
 
-Kept apart from :mod:`naf_bench.sim.robot` so that :mod:`naf_bench.config`
+Kept apart from :mod:`naf_bench.robot.model` so that :mod:`naf_bench.config`
 can gather it without importing MuJoCo.
 """
 

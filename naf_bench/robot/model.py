@@ -4,7 +4,7 @@ The arm is ``assets/shadow_ur10e/ur10e.xml`` (written from the published DH
 parameters); the hand is the gymnasium-robotics MJCF read from the installed
 package (:mod:`naf_bench.hand.mjcf`), its wrist locked, bolted onto the flange.
 :func:`attach_robot` adds both to a world spec (the ``robot`` callable of
-:func:`naf_bench.sim.world.build_spec`); :class:`RobotIndex` then finds the
+:func:`naf_bench.scene.world.build_spec`); :class:`RobotIndex` then finds the
 robot's joints and actuators in the compiled model.
 
 World frame: z up, origin at the table-top centre. The arm's base stands on a
@@ -27,13 +27,13 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Callable
 
 import mujoco
 import numpy as np
 
 from naf_bench.errors import NafBenchError
+from naf_bench.geometry import axis_angle_quat
 from naf_bench.hand.constants import (
     ACTUATED_JOINTS,
     COUPLED_JOINTS,
@@ -47,9 +47,10 @@ from naf_bench.hand.constants import (
     PREFIX,
 )
 from naf_bench.hand.mjcf import bare_hand_spec, hand_joint_ranges
-from naf_bench.sim.robot_config import RobotConfig
+from naf_bench.paths import ASSETS_DIR
+from naf_bench.robot.config import RobotConfig
 
-ASSET_DIR = Path(__file__).resolve().parents[2] / "assets" / "shadow_ur10e"
+ASSET_DIR = ASSETS_DIR / "shadow_ur10e"
 """Folder of the robot's MJCF files."""
 UR10E_XML = ASSET_DIR / "ur10e.xml"
 """The UR10e arm MJCF (bodies are the DH frames; see the file's header)."""
@@ -86,12 +87,6 @@ UR10E_REACH_M = 1.3
 """Published reach of the UR10e from the shoulder axis to the flange (m)."""
 
 
-def _axis_angle_quat(axis, angle: float) -> list[float]:
-    quat = np.zeros(4)
-    mujoco.mju_axisAngle2Quat(quat, np.asarray(axis, dtype=np.float64), float(angle))
-    return quat.tolist()
-
-
 def _check(cfg: RobotConfig) -> None:
     for name in ("arm_kp_shoulder_nm_per_rad", "arm_kp_wrist_nm_per_rad", "hand_kp_scale", "hand_forcerange_scale", "pedestal_radius_m"):
         if not getattr(cfg, name) > 0:
@@ -120,7 +115,7 @@ def arm_spec(cfg: RobotConfig) -> mujoco.MjSpec:
 def robot_hand_spec(cfg: RobotConfig) -> mujoco.MjSpec:
     """The Shadow Hand as mounted on the arm (names without ``robot0:``): wrist locked, actuator gains scaled."""
     spec = bare_hand_spec((cfg.wrist_lock_wrj1_rad, cfg.wrist_lock_wrj0_rad))
-    spec.body(HAND_MOUNT_BODY.removeprefix(PREFIX)).quat = _axis_angle_quat([0, 0, 1], cfg.hand_mount_yaw_rad)
+    spec.body(HAND_MOUNT_BODY.removeprefix(PREFIX)).quat = axis_angle_quat([0, 0, 1], cfg.hand_mount_yaw_rad).tolist()
     for act in spec.actuators:
         kp = act.gainprm[0] * cfg.hand_kp_scale
         act.gainprm[0] = kp
@@ -142,7 +137,7 @@ def attach_robot(spec: mujoco.MjSpec, cfg: RobotConfig = RobotConfig()) -> None:
         rgba=[0.3, 0.3, 0.33, 1.0],
         group=ROBOT_GEOM_GROUP,
     )
-    frame = spec.worldbody.add_frame(pos=base_pos, quat=_axis_angle_quat([0, 0, 1], cfg.base_yaw_rad))
+    frame = spec.worldbody.add_frame(pos=base_pos, quat=axis_angle_quat([0, 0, 1], cfg.base_yaw_rad).tolist())
     spec.attach(arm_spec(cfg), frame=frame, prefix=ARM_PREFIX)
     spec.attach(robot_hand_spec(cfg), site=spec.site(FLANGE_SITE), prefix=PREFIX)
     if cfg.gravity_compensation:
@@ -155,7 +150,7 @@ def _subtree(body: mujoco.MjsBody) -> list[mujoco.MjsBody]:
 
 
 def robot_attacher(cfg: RobotConfig = RobotConfig()) -> Callable[[mujoco.MjSpec], None]:
-    """The ``robot`` callable :func:`naf_bench.sim.world.build_spec` takes: attaches the robot with ``cfg``."""
+    """The ``robot`` callable :func:`naf_bench.scene.world.build_spec` takes: attaches the robot with ``cfg``."""
     return functools.partial(attach_robot, cfg=cfg)
 
 
@@ -247,7 +242,7 @@ class RobotIndex:
             for name in names:
                 i = mujoco.mj_name2id(model, kind, name)
                 if i < 0:
-                    raise NafBenchError(f"model has no {kind.name.removeprefix('mjOBJ_').lower()} {name!r}: was the robot attached (naf_bench.sim.robot.attach_robot)?")
+                    raise NafBenchError(f"model has no {kind.name.removeprefix('mjOBJ_').lower()} {name!r}: was the robot attached (naf_bench.robot.model.attach_robot)?")
                 out.append(i)
             return np.array(out, dtype=np.int64)
 

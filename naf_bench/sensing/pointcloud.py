@@ -12,8 +12,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from naf_bench.config import CloudConfig
-from naf_bench.sim.cameras import RGBDView
-
+from naf_bench.sensing.cameras import RGBDView
 
 PLY_DTYPE = np.dtype(
     [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),

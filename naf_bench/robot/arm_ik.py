@@ -36,7 +36,8 @@ import mujoco
 import numpy as np
 
 from naf_bench.errors import NafBenchError
-from naf_bench.sim.robot import (
+from naf_bench.geometry import mat_to_quat
+from naf_bench.robot.model import (
     ARM_BASE_BODY,
     ARM_JOINTS,
     FLANGE_SITE,
@@ -77,20 +78,16 @@ def _rotation_angle(r_a: np.ndarray, r_b: np.ndarray) -> float:
     return float(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
-def _mat_to_quat(mat: np.ndarray) -> np.ndarray:
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.asarray(mat, dtype=np.float64).reshape(9))
-    return quat
-
-
 class ArmIK:
-    """IK for the robot inside a compiled model (typically a :class:`~naf_bench.sim.world.World`'s).
+    """IK for the robot inside a compiled model (typically a :class:`~naf_bench.scene.world.World`'s).
 
     It keeps its own MjData, so solving never disturbs a running simulation.
     """
 
     def __init__(self, model: mujoco.MjModel, cfg: RobotConfig = RobotConfig()):
-        from dm_control import mujoco as dm_mujoco  # heavy import, only where IK is used
+        from dm_control import (
+            mujoco as dm_mujoco,  # heavy import, only where IK is used
+        )
         from dm_control.mujoco import wrapper as dm_wrapper
 
         self.model = model
@@ -262,7 +259,7 @@ class ArmIK:
         reach = float(np.linalg.norm(flange_pos - self._shoulder))
         if reach > UR10E_REACH_M + 0.05:
             return IKResult(False, None, f"beyond reach: flange target {reach:.3f} m from the shoulder, UR10e reach {UR10E_REACH_M} m", np.inf, np.inf, 0)
-        flange_quat = _mat_to_quat(flange_rot)
+        flange_quat = mat_to_quat(flange_rot)
 
         # rejected candidates by how far they got: 0 limits, 1 no convergence, 2 collision
         rejected: list[tuple[int, float, float, float, str]] = []

@@ -1,29 +1,29 @@
 """A Gymnasium environment over the lift test's scene and robot: ``NafBench/Lift-v0``.
 
-``import naf_bench.sim.gym_env`` registers the id, then
+``import naf_bench.envs.lift_env`` registers the id, then
 ``gymnasium.make("NafBench/Lift-v0", task="primitives")`` builds a
-:class:`LiftEnv`. It is the same world the lift test (:mod:`naf_bench.sim.lift`)
+:class:`LiftEnv`. It is the same world the lift test (:mod:`naf_bench.lift.protocol`)
 runs: the task's table scene, the UR10e with the Shadow Hand, the same physics
 settings and the same success terms, but the policy drives the joints.
 
 Episode:
 
 - ``reset(seed=s)`` samples the task's scene from the numpy stream
-  :func:`naf_bench.sim.sensing.seed_streams` ``(s, 3)[0]`` (the stream the
+  :func:`naf_bench.scene.tasks.scene_for` (the scene the
   sensors and the demos use, so ``seed`` = a demo's seed gives the demo's
   scene), builds the world with the robot, puts the arm at
-  :data:`~naf_bench.sim.arm_ik.HOME_ARM_QPOS` (palm 35 cm above the table,
+  :data:`~naf_bench.robot.arm_ik.HOME_ARM_QPOS` (palm 35 cm above the table,
   fingers down) with a flat open hand, and lets everything settle for
   ``settle_s`` with the robot holding still. ``reset()`` without a seed draws
   the scene seed from the env's ``np_random``. ``options`` may give
   ``arm_qpos`` (6, rad) and/or ``hand_qpos`` (22, rad) to start elsewhere
   (not collision-checked).
 - action: ``Box(-1, 1, (28,), float32)``, normalised joint *targets*: the six
-  arm joints (order :data:`~naf_bench.sim.robot.ARM_JOINTS`), then the 22
+  arm joints (order :data:`~naf_bench.robot.model.ARM_JOINTS`), then the 22
   hand joints (order :data:`~naf_bench.hand.constants.HAND_JOINTS`); -1 and 1
   are each joint's lower and upper limit, linearly in between (values outside
   [-1, 1] are clipped). The 22 hand targets become the 18 finger actuators'
-  targets through :func:`~naf_bench.sim.robot.hand_ctrl_from_joints`.
+  targets through :func:`~naf_bench.robot.model.hand_ctrl_from_joints`.
   :meth:`LiftEnv.action_from_targets` / :meth:`LiftEnv.targets_from_action`
   convert from and to radians.
 - step: holds the targets for ``control_dt_s`` of physics (an integer number
@@ -78,13 +78,20 @@ from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
 from naf_bench.hand.constants import HAND_JOINTS, PREFIX
 from naf_bench.hand.mjcf import hand_joint_ranges
+from naf_bench.lift.protocol import _PartLookup
 from naf_bench.objects.parts import PART_NAMES
-from naf_bench.sim.arm_ik import HOME_ARM_QPOS
-from naf_bench.sim.lift import _PartLookup
-from naf_bench.sim.robot import ARM_JOINTS, ARM_PREFIX, ROBOT_GEOM_GROUP, RobotIndex, arm_spec, render_free_camera, robot_attacher
-from naf_bench.sim.sensing import seed_streams
-from naf_bench.sim.tasks import TASKS
-from naf_bench.sim.world import SimulationError, World, build_world
+from naf_bench.robot.arm_ik import HOME_ARM_QPOS
+from naf_bench.robot.model import (
+    ARM_JOINTS,
+    ARM_PREFIX,
+    ROBOT_GEOM_GROUP,
+    RobotIndex,
+    arm_spec,
+    render_free_camera,
+    robot_attacher,
+)
+from naf_bench.scene.tasks import TASKS, scene_for
+from naf_bench.scene.world import SimulationError, World, build_world
 
 ENV_ID = "NafBench/Lift-v0"
 """The id :func:`gymnasium.make` knows the environment by (after importing this module)."""
@@ -112,7 +119,7 @@ class _Contacts:
 class LiftEnv(gymnasium.Env):
     """Drive the UR10e + Shadow Hand with joint targets to lift a task's target object (see the module doc).
 
-    ``task``: a name in :data:`naf_bench.sim.tasks.TASKS`; ``target``: the
+    ``task``: a name in :data:`naf_bench.scene.tasks.TASKS`; ``target``: the
     object to lift (default the scene's target); ``target_parts``: part labels
     for semantic success (default the task's). ``control_dt_s``: physics time
     per step (s); ``episode_s``: time limit (s); ``settle_s``: settling time at
@@ -219,7 +226,7 @@ class LiftEnv(gymnasium.Env):
         hand = np.zeros(N_HAND) if options.get("hand_qpos") is None else _vector(options["hand_qpos"], N_HAND, "options['hand_qpos']")
 
         self.scene_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
-        scene = self.task.sample_scene(seed_streams(self.scene_seed, 3)[0])
+        scene = scene_for(self.task, self.scene_seed, self.cfg.world)
         self._build(scene)
         w, d = self.world, self.world.data
         self.index.set_joints(d, arm_qpos=arm, hand_qpos=hand)
@@ -366,7 +373,7 @@ class LiftEnv(gymnasium.Env):
     def render(self):
         """An RGB frame (H, W, 3) uint8 from a free camera on the robot and the table (render_mode "rgb_array").
 
-        The view is :func:`~naf_bench.sim.robot.render_free_camera`'s default one; the renderer is kept
+        The view is :func:`~naf_bench.robot.model.render_free_camera`'s default one; the renderer is kept
         for the episode (building one per frame costs several times the frame itself).
         """
         if self.render_mode is None or self.world is None:
@@ -409,4 +416,4 @@ def _vector(values, n: int, what: str) -> np.ndarray:
 
 
 if ENV_ID not in gymnasium.registry:  # importing twice (or reloading) must not register twice
-    gymnasium.register(id=ENV_ID, entry_point="naf_bench.sim.gym_env:LiftEnv")
+    gymnasium.register(id=ENV_ID, entry_point="naf_bench.envs.lift_env:LiftEnv")

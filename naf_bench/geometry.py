@@ -26,6 +26,15 @@ def mat_to_quat(mat) -> np.ndarray:
     return quat if quat[0] >= 0 else -quat
 
 
+def axis_angle_quat(axis, angle_rad: float) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation by ``angle_rad`` about ``axis`` (normalised by MuJoCo)."""
+    import mujoco
+
+    quat = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(quat, np.asarray(axis, dtype=np.float64), float(angle_rad))
+    return quat
+
+
 def random_quat(rng: np.random.Generator) -> np.ndarray:
     """A quaternion uniformly distributed on SO(3) (Shoemake's method)."""
     u1, u2, u3 = rng.random(3)
@@ -43,11 +52,6 @@ def random_quat(rng: np.random.Generator) -> np.ndarray:
 def yaw_quat(yaw_rad: float) -> np.ndarray:
     """Quaternion (w, x, y, z) of a rotation by ``yaw_rad`` about world z."""
     return np.array([np.cos(yaw_rad / 2), 0.0, 0.0, np.sin(yaw_rad / 2)])
-
-
-def transform_points(points: np.ndarray, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
-    """Apply x -> R x + t to an (N, 3) array."""
-    return points @ rotation.T + translation
 
 
 def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -44,13 +44,13 @@ from scipy.spatial import cKDTree
 from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
 from naf_bench.hand.constants import HAND_JOINTS, PREFIX
+from naf_bench.lift.config import LiftConfig
 from naf_bench.objects.library import labelled_mesh
 from naf_bench.objects.parts import PART_NAMES
-from naf_bench.sim.arm_ik import ArmIK
-from naf_bench.sim.lift_config import LiftConfig
-from naf_bench.sim.robot import ARM_JOINTS, RobotIndex, robot_attacher
-from naf_bench.sim.robot_config import RobotConfig
-from naf_bench.sim.world import Scene, SimulationError, World, build_world
+from naf_bench.robot.arm_ik import ArmIK
+from naf_bench.robot.config import RobotConfig
+from naf_bench.robot.model import ARM_JOINTS, RobotIndex, robot_attacher
+from naf_bench.scene.world import Scene, SimulationError, build_world
 
 OUTCOMES = ("success", "slipped", "dropped", "missed", "wrong_part", "unreachable", "penetration", "sim_error")
 """Every outcome a trial can end in."""

@@ -1,0 +1,1 @@
+"""Gymnasium environments over the lift test's world (``import naf_bench.envs.lift_env`` registers NafBench/Lift-v0)."""
