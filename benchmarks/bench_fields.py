@@ -23,13 +23,12 @@ trained.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
+from _common import benchmark_parser, pyplot, write_figure
 
 from naf_bench.config import BenchConfig
 from naf_bench.features.backbones import make_backbone
@@ -37,7 +36,6 @@ from naf_bench.fields.naf import NAFDecoder, cyclic_mnn, info_nce_pairs, key_sub
 from naf_bench.fields.registry import FIELDS
 from naf_bench.fields.show import sense_task_scene
 from naf_bench.scene.tasks import TASKS
-from naf_bench.viz import _figure, figure_png_bytes
 
 
 def query_points(points: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
@@ -73,11 +71,9 @@ def fixed_loss(decoder: NAFDecoder, scenes, cfg) -> tuple[float, int]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=20)
+    parser = benchmark_parser(__doc__, "bench_fields", repeats=20)
     parser.add_argument("--task", default="monkey")
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "results" / "figures" / "bench_fields.png"))
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     cfg = BenchConfig()
@@ -125,7 +121,7 @@ def main() -> None:
               f"{r['forward'][0]:6.1f} ms (CPU {r['forward'][1]:6.1f}), forward+backward wall {r['forward+backward'][0]:6.1f} ms "
               f"(CPU {r['forward+backward'][1]:6.1f})")
 
-    plt = _figure()
+    plt = pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 3.4), dpi=100, gridspec_kw={"width_ratios": [3, 1.3]})
     kinds = list(results)
     y = np.arange(len(kinds))
@@ -144,10 +140,7 @@ def main() -> None:
     bx.legend(fontsize=7)
     bx.set_title(f"pre-training ({fcfg.naf.iterations} / {fcfg.sparsedff.iterations} iterations)", fontsize=10)
     fig.tight_layout()
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_bytes(figure_png_bytes(fig))
-    print(f"wrote {out}")
+    write_figure(fig, args.out)
 
 
 if __name__ == "__main__":

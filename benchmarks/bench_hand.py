@@ -21,16 +21,14 @@ shared machine wall time grows with the other users' load, CPU time much less.
 
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
+from _common import benchmark_parser, pyplot, stacked_barh, write_figure
 
 from naf_bench.hand.energies import penetration_energy, pose_energy, self_penetration_energy
 from naf_bench.hand.model import HandModel
-from naf_bench.viz import _figure, figure_png_bytes
 
 
 def object_case(hand: HandModel, rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor]:
@@ -93,9 +91,7 @@ def time_case(hand: HandModel, cloud: torch.Tensor, params: torch.Tensor, repeat
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=30)
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "results" / "figures" / "bench_hand.png"))
+    parser = benchmark_parser(__doc__, "bench_hand", repeats=30)
     args = parser.parse_args()
     torch.set_num_threads(1)
     hand = HandModel()
@@ -110,24 +106,17 @@ def main() -> None:
         parts = ", ".join(f"{k} {res[k]:.2f}" for k in stage_keys)
         print(f"{name:9s} wall {total:6.2f} ms ({parts}), process CPU {res['cpu']:6.2f} ms; {res['hands penetrating']}/10 hands penetrating")
 
-    plt = _figure()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.2), dpi=100)
     names = list(results)
-    left = np.zeros(len(names))
-    for key in stage_keys:
-        widths = np.array([results[n][key] for n in names])
-        ax.barh(names, widths, left=left, label=key)
-        left += widths
+    stacked_barh(ax, names, {key: [results[n][key] for n in names] for key in stage_keys})
     ax.scatter([results[n]["cpu"] for n in names], names, color="k", marker="|", s=400, zorder=3, label="process CPU time")
     ax.axvline(30.0, color="k", linestyle="--", linewidth=1, label="target 30 ms")
     ax.set_xlabel("ms per evaluation (median), 10 hands x 500 query points, 4,000-point cloud, 1 thread")
     ax.legend(fontsize=7, loc="lower right")
     ax.set_title("torch hand: FK + energies, forward and backward", fontsize=10)
     fig.tight_layout()
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_bytes(figure_png_bytes(fig))
-    print(f"wrote {out}")
+    write_figure(fig, args.out)
 
 
 if __name__ == "__main__":

@@ -10,29 +10,22 @@ RANSAC), voxel downsampling and outlier removal.
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
-from pathlib import Path
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
+from _common import benchmark_parser, pyplot, stacked_barh, write_figure
 
 from naf_bench.config import BenchConfig
+from naf_bench.scene.tasks import TASKS, seed_streams
+from naf_bench.scene.world import build_world
 from naf_bench.sensing.cameras import Cameras
 from naf_bench.sensing.pointcloud import fuse_views, remove_isolated_points, segment_scene, voxel_downsample
-from naf_bench.scene.tasks import seed_streams
-from naf_bench.scene.tasks import TASKS
-from naf_bench.scene.world import build_world
-from naf_bench.viz import figure_png_bytes, _figure
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
+    parser = benchmark_parser(__doc__, "bench_render", repeats=5)
     parser.add_argument("--task", default="primitives")
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "results" / "figures" / "bench_render.png"))
     args = parser.parse_args()
 
     cfg = BenchConfig()
@@ -60,12 +53,10 @@ def main() -> None:
         print(f"{k:24s} {v * 1000:8.1f} ms")
     print(f"{'total (median stages)':24s} {total * 1000:8.1f} ms   target < 1500 ms   {'PASS' if total < 1.5 else 'MISS'}")
 
-    plt = _figure()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 2.6), dpi=110)
-    left = 0.0
-    for (k, v), colour in zip(medians.items(), ["#4c72b0", "#dd8452", "#55a868", "#c44e52"]):
-        ax.barh([0], [v], left=left, color=colour, label=f"{k} ({v * 1000:.0f} ms)")
-        left += v
+    left = stacked_barh(ax, [0], {f"{k} ({v * 1000:.0f} ms)": [v] for k, v in medians.items()},
+                        colours=["#4c72b0", "#dd8452", "#55a868", "#c44e52"])[0]
     ax.axvline(1.5, color="k", ls="--", lw=1, label="target 1.5 s")
     ax.set_yticks([])
     ax.set_xlabel("seconds per scene (median of %d, %s, %d cores)" % (args.repeats, args.task, os.cpu_count() or 0))
@@ -73,8 +64,7 @@ def main() -> None:
     ax.legend(fontsize=7, loc="upper right")
     ax.set_xlim(0, max(1.6, left * 1.1))
     fig.tight_layout()
-    Path(args.out).write_bytes(figure_png_bytes(fig))
-    print(f"figure: {args.out}")
+    write_figure(fig, args.out)
 
 
 if __name__ == "__main__":

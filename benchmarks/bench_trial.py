@@ -13,17 +13,12 @@ existing trial records (``--records results``):
 
 from __future__ import annotations
 
-import argparse
-import os
 from collections import defaultdict
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
 import numpy as np
 import torch
-
-from naf_bench.viz import _figure, figure_png_bytes
+from _common import benchmark_parser, pyplot, stacked_barh, write_figure
 
 STAGES = ("sense", "features", "field", "optimise", "lift")
 METHODS = ("naf", "sparsedff", "dff")
@@ -42,16 +37,15 @@ def fresh_records(row_name: str, trials: int) -> list[dict]:
     for method in METHODS:
         ctx = prepare_row(row, method, cfg)
         for seed in row.seeds[:trials]:
-            out.append(run_trial(ctx, seed))
+            out.append(run_trial(ctx, seed).to_dict())
     return out
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = benchmark_parser(__doc__, "bench_trial")
     parser.add_argument("--trials", type=int, default=3)
     parser.add_argument("--row", default="")
     parser.add_argument("--records", default="", help="Summarise the records under this results folder instead of running.")
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "results" / "figures" / "bench_trial.png"))
     args = parser.parse_args()
 
     if args.records:
@@ -79,21 +73,17 @@ def main() -> None:
     if everything:
         print(f"all methods: median trial {np.median(everything):.1f} s; target < 30 s: {'PASS' if np.median(everything) < 30 else 'MISS'}")
 
-    plt = _figure()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 3.0), dpi=110)
     methods = [m for m in METHODS if m in by_method]
-    left = np.zeros(len(methods))
-    for s, colour in zip(STAGES, ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3"]):
-        widths = np.array([np.median(by_method[m][s]) for m in methods])
-        ax.barh(methods, widths, left=left, color=colour, label=s)
-        left += widths
+    stacked_barh(ax, methods, {s: [np.median(by_method[m][s]) for m in methods] for s in STAGES},
+                 colours=["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3"])
     ax.axvline(30, color="k", ls="--", lw=1, label="target 30 s")
     ax.set_xlabel("median seconds per trial, by stage")
     ax.set_title(f"Trial wall time ({source})", fontsize=9)
     ax.legend(fontsize=7, ncol=3)
     fig.tight_layout()
-    Path(args.out).write_bytes(figure_png_bytes(fig))
-    print(f"figure: {args.out}")
+    write_figure(fig, args.out)
 
 
 if __name__ == "__main__":

@@ -11,12 +11,12 @@ from __future__ import annotations
 import ast
 import dataclasses
 import inspect
-import math
 import textwrap
 import typing
 from dataclasses import dataclass, field
 from functools import lru_cache
 
+from naf_bench.coerce import Source, coerce
 from naf_bench.errors import NafBenchError
 from naf_bench.features.config import FeatureConfig
 from naf_bench.fields.config import FieldsConfig
@@ -159,27 +159,8 @@ def describe(cfg: object, prefix: str = "") -> list[tuple[str, object, str]]:
     return rows
 
 
-def _coerce(text: str, kind: object, key: str) -> object:
-    if kind in (bool, "bool"):
-        low = text.strip().lower()
-        if low in ("1", "true", "yes", "on"):
-            return True
-        if low in ("0", "false", "no", "off"):
-            return False
-        raise NafBenchError(f"--set {key}: {text!r} is not a boolean (use true or false)")
-    try:
-        if kind in (int, "int"):
-            return int(text)
-        if kind in (float, "float"):
-            value = float(text)
-            if not math.isfinite(value):
-                raise ValueError
-            return value
-    except ValueError:
-        raise NafBenchError(f"--set {key}: {text!r} is not a valid {getattr(kind, '__name__', kind)}") from None
-    if kind in (str, "str"):
-        return text
-    raise NafBenchError(f"--set {key}: fields of type {kind} cannot be set from the command line")
+COMMAND_LINE = Source(lambda key: f"--set {key}", text=True)
+"""``--set section.field=value`` text; errors read "--set optim.steps: expected an integer, got 'x'"."""
 
 
 def apply_overrides(cfg, overrides: typing.Iterable[str]):
@@ -206,7 +187,7 @@ def _replace_path(obj, path: list[str], text: str, key: str):
         if dataclasses.is_dataclass(current):
             raise NafBenchError(f"config key {key!r} is a section; set one of its fields")
         hints = typing.get_type_hints(type(obj))
-        new = _coerce(text, hints[path[0]], key)
+        new = coerce(text, hints[path[0]], key, COMMAND_LINE)
     else:
         if not dataclasses.is_dataclass(current):
             raise NafBenchError(f"unknown config key {key!r}")

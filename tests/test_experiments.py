@@ -1,7 +1,7 @@
 import pytest
 
 from naf_bench.errors import NafBenchError
-from naf_bench.eval.experiments import load_experiments, parse_experiments
+from naf_bench.eval.experiments import Ablation, DemoSpec, Row, SceneRef, load_experiments, parse_experiments
 from naf_bench.eval.records import read_record, record_path, slug, write_record
 
 
@@ -22,19 +22,40 @@ def _minimal():
 @pytest.mark.parametrize(
     "mutate, message",
     [
-        (lambda d: d["row"][0].pop("demo"), "missing field 'demo'"),
+        (lambda d: d["row"][0].pop("demo"), "exp.toml: row 'r': field 'demo': missing (required)"),
         (lambda d: d["row"][0].update(table="chairs"), "field 'table' is 'chairs'"),
         (lambda d: d["row"][0].update(pretrain=["monkey"]), "not of the form task:seed"),
         (lambda d: d["row"][0].update(seeds=[]), "field 'seeds'"),
         (lambda d: d["ablation"].update(scene_counts=[5]), "scene_counts exceed"),
+        # values of the wrong type (a TypeError or ValueError, not a named field, before one routine read them)
+        (lambda d: d["ablation"].update(scene_counts=["3"]), "[ablation]: field 'scene_counts[0]': expected an integer, got '3'"),
+        (lambda d: d["ablation"].update(scene_counts=[]), "[ablation]: field 'scene_counts': needs at least one count"),
+        (lambda d: d["row"][0].update(paper={"naf": "ten"}), "row 'r': field 'paper.naf': expected an integer, got 'ten'"),
+        (lambda d: d["row"][0].update(pretrain=[7]), "row 'r': field 'pretrain[0]': expected a string, got 7"),
+        (lambda d: d.update(demo=[{"name": "d", "task": "t", "seed": 0, "target_parts": ["back"], "target": 3}]),
+         "demo 'd': field 'target': expected a string, got 3"),
+        (lambda d: d.update(rows=[]), "exp.toml: field 'rows': unknown field; allowed: row, ablation, demo"),
+        (lambda d: d["row"][0].update(colour="red"), "row 'r': field 'colour': unknown field"),
+        (lambda d: d["row"][0].pop("name"), "exp.toml: row 1: field 'name': missing (required)"),
     ],
-    ids=["missing-demo", "bad-table", "bad-scene-ref", "no-seeds", "too-many-scenes"],
+    ids=["missing-demo", "bad-table", "bad-scene-ref", "no-seeds", "too-many-scenes", "text-count", "no-counts",
+         "text-paper-count", "number-scene-ref", "number-target", "unknown-top-level", "unknown-row-field", "no-name"],
 )
 def test_malformed_experiments_name_the_bad_field(mutate, message):
     data = _minimal()
     mutate(data)
-    with pytest.raises(NafBenchError, match=message):
+    with pytest.raises(NafBenchError) as info:
         parse_experiments(data, "exp.toml")
+    assert message in str(info.value)
+
+
+def test_the_experiments_file_is_read_into_its_dataclasses():
+    data = _minimal()
+    data["demo"] = [{"name": "d", "task": "monkey", "seed": 2, "target_parts": ["back"]}]
+    exp = parse_experiments(data, "exp.toml")
+    assert exp.rows == (Row("r", "scene", (SceneRef("monkey", 1),), "d", "t", (0,), {"naf": 1}),)
+    assert exp.ablation == Ablation("d", "t", (0,), (SceneRef("monkey", 1),), (1,))
+    assert exp.demos == (DemoSpec("d", "monkey", 2, ("back",), None),)
 
 
 def test_records_round_trip(tmp_path):

@@ -9,11 +9,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from naf_bench.config import BenchConfig, apply_overrides
+from naf_bench.envs import lift_env as gym_env
+from naf_bench.envs.lift_env import ENV_ID, OBS_SIZE, LiftEnv
 from naf_bench.errors import NafBenchError
 from naf_bench.eval.demos import load_demo
-from naf_bench.envs import lift_env as gym_env
 from naf_bench.robot.arm_ik import HOME_ARM_QPOS, ArmIK
-from naf_bench.envs.lift_env import ENV_ID, OBS_SIZE, LiftEnv
 
 
 def test_env_is_registered_once_and_passes_the_gymnasium_checker():

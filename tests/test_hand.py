@@ -217,10 +217,16 @@ def _inside_some_triangle(points: np.ndarray, vertices: np.ndarray, faces: np.nd
 
 
 def test_query_points_lie_on_the_visual_surface(hand64):
-    for mesh in hand64.geometry.meshes:
-        on = hand64.query_link.numpy() == mesh.link
-        if on.any():
-            assert _inside_some_triangle(hand64.query_local.numpy()[on], mesh.vertices, mesh.faces).all(), mesh.name
+    """All 500 points sit on the visual meshes (within 1e-9 m of a triangle), and every meshed link carries some."""
+    geometry, links, local = hand64.geometry, hand64.query_link.numpy(), hand64.query_local.numpy()
+    assert len(local) == len(links) == hand64.cfg.n_query_points == 500
+    mesh_of = {mesh.link: mesh for mesh in geometry.meshes}
+    assert len(mesh_of) == len(geometry.meshes), "one visual mesh a link"
+    assert set(links.tolist()) == set(mesh_of), "query points on links without a visual mesh, or meshed links without points"
+    for link, mesh in mesh_of.items():
+        on = links == link
+        inside = _inside_some_triangle(local[on], mesh.vertices, mesh.faces)
+        assert inside.all(), f"{mesh.name}: {int((~inside).sum())} of {int(on.sum())} points off the surface"
 
 
 # -- energies ------------------------------------------------------------------------------------

@@ -5,8 +5,8 @@ import pytest
 
 from naf_bench.config import BenchConfig
 from naf_bench.eval.demos import load_demo
-from naf_bench.scene.tasks import scene_for
 from naf_bench.lift.protocol import OUTCOMES, Grasp, LiftTest
+from naf_bench.scene.tasks import scene_for
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +85,20 @@ def test_bad_grasp_and_target_input_raise_clear_errors(demo):
         LiftTest(scene_for(demo.task, demo.seed), "unicorn", ["body"], BenchConfig())
     with pytest.raises(NafBenchError, match="target parts"):
         LiftTest(scene_for(demo.task, demo.seed), "cylinder", ["wing"], BenchConfig())
+
+
+def test_semantic_success_needs_more_than_half_of_the_hand_contacts_on_the_target_parts():
+    from naf_bench.lift.measure import counts_by_part, majority_on_parts, part_ids
+    from naf_bench.objects.parts import PART_NAMES, part_id
+
+    counts = np.zeros(len(PART_NAMES), dtype=np.int64)
+    assert majority_on_parts(counts, part_ids(["back"], "parts")) == (0, 0, False)
+    counts[part_id("back")], counts[part_id("head")] = 5, 5
+    assert majority_on_parts(counts, part_ids(["back"], "parts")) == (5, 10, False)  # half is not most
+    counts[part_id("back")] = 6
+    assert majority_on_parts(counts, part_ids(["back"], "parts")) == (6, 11, True)
+    assert majority_on_parts(counts, part_ids(["head", "back"], "parts")) == (11, 11, True)
+    assert counts_by_part(counts) == {"back": 6, "head": 5}
 
 
 def test_lift_cli_prints_the_record_and_writes_mcap(tmp_path, capsys):

@@ -192,6 +192,14 @@ BAD = [
      "'randomisation.distractor_categories': 'horse' is not a distractor"),
     ("animal-on-box", GOOD.replace('"single"', '"on_support"').replace("yaw_range_deg = 30.0", ""), "'layout': 'on_support' is for tools"),
     ("settle-too-long", GOOD.replace('layout = "single"', 'layout = "single"\nsettle_time_s = 5.0'), "'settle_time_s'"),
+    ("missing-success", GOOD[: GOOD.index("[success]")], "field 'success': missing (required)"),
+    ("target-not-a-table", GOOD.replace('[target]\ncategory = "horse"\n', 'target = "horse"\n'), "field 'target': expected a table"),
+    ("bad-instance-type", GOOD.replace('category = "horse"', 'category = "horse"\ninstances = [0, "1"]'),
+     "field 'target.instances[1]': expected an integer, got '1'"),
+    ("bad-distance", GOOD.replace('layout = "single"', 'layout = "in_context"').replace("yaw_range_deg = 30.0", "distractor_distance_m = [0.3, 0.1]"),
+     "field 'randomisation.distractor_distance_m': expected [min, max] with 0.0 <= min <= max, got [0.3, 0.1]"),
+    ("bad-fraction", GOOD.replace('layout = "single"', 'layout = "in_context"').replace("yaw_range_deg = 30.0", "min_exposed_fraction = 1.5"),
+     "field 'randomisation.min_exposed_fraction': expected 0..1, got 1.5"),
 ]
 
 

@@ -1,17 +1,24 @@
-"""End-to-end trials: every method reaches a lift-test outcome; same seed same record; resume; tables from records."""
+"""End-to-end trials: every method reaches a lift-test outcome; same seed same record; resume; tables from records;
+the config hash; plugins in worker processes; the ablation's records."""
 
 import json
+import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from naf_bench.config import BenchConfig, apply_overrides
+from naf_bench.errors import NafBenchError
 from naf_bench.eval.experiments import Row, SceneRef
 from naf_bench.eval.records import record_path
-from naf_bench.methods import METHODS
 from naf_bench.lift.protocol import OUTCOMES
+from naf_bench.methods import METHODS
+from naf_bench.paths import PROJECT_ROOT
 
 # A tiny row on the primitives scene: one pre-training scene, the committed smoke demo, few optimisation steps.
 ROW = Row("test/primitives", "scene", (SceneRef("primitives", 1),), "primitives_cylinder", "primitives", (0, 1), {})
+QUIET = {"progress": False, "log": lambda s: None}
 
 
 @pytest.fixture(scope="module")
@@ -30,29 +37,76 @@ def contexts(tiny_config):
     return {m: prepare_row(ROW, m, tiny_config) for m in ("naf", "sparsedff", "dff")}
 
 
-def _stable(record: dict) -> dict:
-    record = json.loads(json.dumps(record, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
-    record.pop("timings_s", None)
-    record["measures"] = {k: v for k, v in record["measures"].items()}
+@pytest.fixture(scope="module")
+def seed0_records(contexts):
+    """Each method's trial record of seed 0 (run once, shared by the tests that read it)."""
+    from naf_bench.eval.trials import run_trial
+
+    return {m: run_trial(ctx, 0) for m, ctx in contexts.items()}
+
+
+def _stable(record) -> dict:
+    """A record's JSON form without its wall-clock timings (the only part that may differ between runs)."""
+    record = json.loads(json.dumps(record.to_dict(), default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
+    del record["timings_s"]
     return record
 
 
-@pytest.mark.parametrize("method", ["naf", "sparsedff", "dff"], ids=["naf", "sparsedff", "dff"])
-def test_tiny_end_to_end_trial_reaches_a_lift_outcome(contexts, method):
-    from naf_bench.eval.trials import run_trial
+def _committed_record(kind: str = "records") -> dict:
+    from naf_bench.eval.records import read_record
 
-    record = run_trial(contexts[method], 0)
-    assert record["outcome"] in OUTCOMES
-    assert record["method"] == method and record["backbone"] == "synthetic"
-    assert set(record["timings_s"]) >= {"sense", "features", "field", "optimise", "lift"}
+    base = PROJECT_ROOT / "results" / ("ablation/records" if kind == "ablation" else "records")
+    return read_record(next(iter(sorted(base.rglob("seed_*.json")))))
+
+
+@pytest.mark.parametrize("method", ["naf", "sparsedff", "dff"], ids=["naf", "sparsedff", "dff"])
+def test_tiny_end_to_end_trial_reaches_a_lift_outcome(seed0_records, tiny_config, method):
+    from naf_bench.scene.tasks import scene_for
+
+    record = seed0_records[method].to_dict()
+    assert record["outcome"] in OUTCOMES and record["success"] == (record["outcome"] == "success")
+    assert record["method"] == method and record["backbone"] == "synthetic" and record["seed"] == 0
     assert record["versions"]["mujoco"] and record["config_hash"]
-    assert len(record["grasp"]["joints"]) == 22
+    # the lift test ran and measured the target's rise and the hand's contacts
+    measures = record["measures"]
+    assert np.isfinite(measures["height_gain_m"]) and measures["contacts_total"] >= 0
+    assert set(measures["reachability"]) == {"grasp", "pregrasp", "lift"}
+    # a finite grasp, a rotation, next to the scene's target object
+    grasp = {k: np.asarray(v, dtype=float) for k, v in record["grasp"].items()}
+    assert grasp["joints"].shape == (22,) and all(np.isfinite(v).all() for v in grasp.values())
+    assert np.allclose(grasp["rotation"].T @ grasp["rotation"], np.eye(3), atol=1e-5)
+    scene = scene_for(ROW.test, 0, tiny_config.world)
+    target = scene.objects[scene.object_index(scene.target) - 1] if scene.target else None
+    nearest = min(np.linalg.norm(grasp["position"] - np.asarray(o.pos)) for o in ([target] if target else scene.objects))
+    assert nearest < 0.3, f"palm {nearest:.2f} m from the target"
+    assert len(record["optimisation"]["restart_energies"]) == tiny_config.optim.restarts
+    assert record["scene_points"] > 0
+    # every stage was timed
+    timings = record["timings_s"]
+    stages = {"sense", "features", "field", "optimise", "select", "lift"}
+    assert set(timings) == stages | {"lift_detail"} and all(timings[s] > 0 for s in stages)
+
+
+def test_records_keep_the_committed_layout(seed0_records, tmp_path):
+    from naf_bench.eval.records import read_record, write_record
+
+    record = seed0_records["dff"]
+    committed = _committed_record()
+    fresh = record.to_dict()
+    assert set(fresh) | {"record_version"} == set(committed)
+    for section in ("grasp", "optimisation", "config"):
+        assert set(fresh[section]) == set(committed[section])
+    path = tmp_path / "seed_000.json"
+    write_record(path, record)
+    assert {k: v for k, v in read_record(path).items() if k != "record_version"} == {**_stable(record), "timings_s": fresh["timings_s"]}
 
 
 def test_same_seed_gives_the_same_record(contexts):
     from naf_bench.eval.trials import run_trial
 
-    assert _stable(run_trial(contexts["dff"], 1)) == _stable(run_trial(contexts["dff"], 1))
+    first, second = _stable(run_trial(contexts["dff"], 1)), _stable(run_trial(contexts["dff"], 1))
+    assert {"grasp", "optimisation", "measures", "outcome"} <= set(first)
+    assert first == second
 
 
 def test_pretraining_is_reused_from_the_cache(tiny_config, contexts):
@@ -63,11 +117,10 @@ def test_pretraining_is_reused_from_the_cache(tiny_config, contexts):
 
 
 def test_runs_resume_without_losing_or_repeating_a_trial(tmp_path, tiny_config, monkeypatch):
-    from naf_bench.errors import NafBenchError
-    from naf_bench.eval import trials
+    from naf_bench.eval import runs
 
     calls = []
-    real = trials.run_trial
+    real = runs.run_trial
 
     def counting(ctx, seed, *a, **k):
         calls.append(seed)
@@ -75,17 +128,17 @@ def test_runs_resume_without_losing_or_repeating_a_trial(tmp_path, tiny_config, 
             raise KeyboardInterrupt  # killed during the second trial
         return real(ctx, seed, *a, **k)
 
-    monkeypatch.setattr(trials, "run_trial", counting)
+    monkeypatch.setattr(runs, "run_trial", counting)
     with pytest.raises(KeyboardInterrupt):
-        trials.run_row(ROW, "dff", [0, 1], tiny_config, tmp_path, progress=False, log=lambda s: None)
+        runs.run_row(ROW, "dff", [0, 1], tiny_config, tmp_path, **QUIET)
     assert record_path(tmp_path, ROW.name, "dff", 0).is_file() and not record_path(tmp_path, ROW.name, "dff", 1).is_file()
     with pytest.raises(NafBenchError, match="--resume"):
-        trials.run_row(ROW, "dff", [0, 1], tiny_config, tmp_path, progress=False, log=lambda s: None)
-    records = trials.run_row(ROW, "dff", [0, 1], tiny_config, tmp_path, resume=True, progress=False, log=lambda s: None)
+        runs.run_row(ROW, "dff", [0, 1], tiny_config, tmp_path, **QUIET)
+    records = runs.run_row(ROW, "dff", [0, 1], tiny_config, tmp_path, resume=True, **QUIET)
     assert calls == [0, 1, 1] and [r["seed"] for r in records] == [0, 1]
     other = apply_overrides(tiny_config, ["optim.steps=5"])
     with pytest.raises(NafBenchError, match="other settings"):
-        trials.run_row(ROW, "dff", [0, 1], other, tmp_path, resume=True, progress=False, log=lambda s: None)
+        runs.run_row(ROW, "dff", [0, 1], other, tmp_path, resume=True, **QUIET)
 
 
 def test_tables_are_rebuilt_from_records_alone(tmp_path):
@@ -114,11 +167,11 @@ def test_tables_are_rebuilt_from_records_alone(tmp_path):
 
 
 def test_methods_registry_is_open_to_new_methods():
-    from naf_bench.methods import Method, register_method
+    from naf_bench.methods import METHODS, Method
 
     assert METHODS.names() == ["dff", "naf", "sparsedff"]
     with pytest.raises(ValueError, match="already registered"):
-        register_method(Method("naf", "dup", field="naf"))
+        METHODS.register(Method("naf", "dup", field="naf"))
 
 
 @pytest.mark.parametrize(
@@ -170,7 +223,7 @@ def _three_restarts(hand):
 
 
 def test_the_lowest_energy_reachable_restart_is_executed(contexts):
-    from naf_bench.eval.trials import choose_reachable
+    from naf_bench.eval.stages import choose_reachable
 
     hand = contexts["dff"].hand
     opt = _three_restarts(hand)
@@ -185,10 +238,125 @@ def test_the_lowest_energy_reachable_restart_is_executed(contexts):
     assert chosen.best_restart == 1 and [c["restart"] for c in checked] == [1, 2, 0]
 
 
-def test_trial_records_which_restart_was_executed(contexts):
-    from naf_bench.eval.trials import run_trial
-
-    opt = run_trial(contexts["dff"], 0)["optimisation"]
+def test_trial_records_which_restart_was_executed(seed0_records):
+    opt = seed0_records["dff"].to_dict()["optimisation"]
     checked = opt["reachability_by_restart"]
     assert checked and checked[0]["restart"] == opt["lowest_energy_restart"]
     assert opt["best_restart"] == checked[-1]["restart"] or opt["best_restart"] == opt["lowest_energy_restart"]
+
+
+# -- the config hash: what decides a trial's result, nothing else ------------------------------------------
+
+
+def test_moving_the_pretraining_cache_keeps_the_config_hash(tiny_config, tmp_path):
+    from naf_bench.eval.records import config_hash, row_config_hash
+
+    moved = apply_overrides(tiny_config, [f"fields.cache_dir={tmp_path / 'elsewhere'}"])
+    assert config_hash(moved) == config_hash(tiny_config)
+    assert row_config_hash(moved, ROW) == row_config_hash(tiny_config, ROW)
+    assert config_hash(apply_overrides(tiny_config, ["optim.steps=5"])) != config_hash(tiny_config)
+
+
+def test_the_config_hash_covers_the_files_a_row_reads():
+    from naf_bench.eval.demos import load_demo
+    from naf_bench.eval.experiments import load_experiments
+    from naf_bench.eval.records import row_input_files
+    from naf_bench.scene.tasks import TASKS
+
+    row = load_experiments().rows[0]  # its test, pre-training and demo scenes are all task files
+    files = {p.resolve() for p in row_input_files(row)}
+    task_files = {Path(TASKS.get(t).source).resolve() for t in [row.test, *(r.task for r in row.pretrain), load_demo(row.demo).task]}
+    assert (PROJECT_ROOT / "tasks" / f"{row.test}.toml").resolve() in task_files
+    assert files == task_files | {(PROJECT_ROOT / "tasks" / "demos" / f"{row.demo}.json").resolve(),
+                                  (PROJECT_ROOT / "assets" / "objects" / "index.json").resolve(),
+                                  (PROJECT_ROOT / "assets" / "shadow_ur10e" / "ur10e.xml").resolve()}
+    # the primitives task is defined in code: no task file; the demo, assets and robot are still hashed
+    assert len(row_input_files(ROW)) == 3
+
+
+def test_editing_a_task_or_demo_file_changes_the_config_hash(tiny_config, tmp_path):
+    import shutil
+
+    from naf_bench.eval.records import config_hash
+
+    task = Path(shutil.copy(PROJECT_ROOT / "tasks" / "monkey_in_context.toml", tmp_path / "monkey_in_context.toml"))
+    demo = Path(shutil.copy(PROJECT_ROOT / "tasks" / "demos" / "monkey_right_arm.json", tmp_path / "monkey_right_arm.json"))
+    before = config_hash(tiny_config, [task, demo])
+    assert config_hash(tiny_config, [task, demo]) == before
+    task.write_text(task.read_text() + "\n# edited\n")
+    after_task = config_hash(tiny_config, [task, demo])
+    assert after_task != before
+    data = json.loads(demo.read_text())
+    data["seed"] += 1
+    demo.write_text(json.dumps(data))
+    assert config_hash(tiny_config, [task, demo]) not in (before, after_task)
+
+
+# -- plugins -----------------------------------------------------------------------------------------------
+
+PLUGIN = "naf_bench_test_plugin"
+
+
+def test_plugin_methods_run_in_worker_processes(tmp_path, tiny_config, monkeypatch):
+    import os
+
+    from naf_bench.eval.runs import run_row
+
+    (tmp_path / "plugin").mkdir()
+    (tmp_path / "plugin" / f"{PLUGIN}.py").write_text(
+        "from naf_bench.methods import METHODS, Method\n"
+        "METHODS.register(Method('mine', 'a plugin method: the DFF field', field='dff'))\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "plugin"))  # spawned workers start from this process's sys.path
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path / "plugin"), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setattr(METHODS, "_entries", dict(METHODS._entries))  # forget 'mine' after the test
+    monkeypatch.delitem(sys.modules, PLUGIN, raising=False)
+    try:
+        records = run_row(ROW, "mine", [0, 1], tiny_config, tmp_path / "out", workers=2, plugins=(PLUGIN,), **QUIET)
+    finally:
+        sys.modules.pop(PLUGIN, None)
+    assert [r["seed"] for r in records] == [0, 1] and {r["method"] for r in records} == {"mine"}
+    assert all(r["outcome"] in OUTCOMES for r in records)
+    assert all(record_path(tmp_path / "out", ROW.name, "mine", s).is_file() for s in (0, 1))
+
+
+def test_a_plugin_that_cannot_be_imported_is_named():
+    from naf_bench.plugins import load_plugins
+
+    with pytest.raises(NafBenchError, match="cannot import plugin module 'no_such_plugin_module'"):
+        load_plugins(["no_such_plugin_module"])
+
+
+# -- the ablation ------------------------------------------------------------------------------------------
+
+
+def test_ablation_record_is_a_lift_free_trial_of_the_committed_layout(contexts):
+    from naf_bench.eval.ablation import ablation_trial
+    from naf_bench.eval.records import AblationSetting
+
+    record = ablation_trial(contexts["naf"], 0, AblationSetting(1, False)).to_dict()
+    committed = _committed_record("ablation")
+    assert set(record) | {"record_version"} == set(committed) and "outcome" not in record
+    assert record["ablation"] == {"scenes": 1, "with_demo_scene": False}
+    assert record["optimisation"]["reachability_by_restart"] is None
+    assert set(record["timings_s"]) == {"sense", "features", "field", "optimise"}
+    assert record["query_to_target_part_m"] is None or 0 <= record["query_to_target_part_m"] < 1
+
+
+def test_ablation_refuses_records_of_other_settings(tmp_path, tiny_config, monkeypatch):
+    from naf_bench.eval import ablation
+    from naf_bench.eval.records import read_record, row_config_hash, write_record
+
+    def no_rerun(*a, **k):
+        raise AssertionError("the ablation reran a setting instead of refusing its records")
+
+    monkeypatch.setattr(ablation, "prepare_row", no_rerun)
+    (row, _, _), (other_row, _, _) = ablation.ablation_rows(counts=[1], seeds=[0])
+    mine = {"row": row.name, "method": "naf", "seed": 0, "config_hash": row_config_hash(tiny_config, row),
+            "ablation": {"scenes": 1, "with_demo_scene": False}, "query_to_target_part_m": 0.05}
+    write_record(record_path(tmp_path / "ablation", row.name, "naf", 0), mine)
+    foreign = record_path(tmp_path / "ablation", other_row.name, "naf", 0)
+    write_record(foreign, {**mine, "row": other_row.name, "config_hash": "0123456789abcdef"})
+    want = row_config_hash(tiny_config, other_row)
+    with pytest.raises(NafBenchError, match=rf"{foreign}.*0123456789abcdef.*{want}.*another --out"):
+        ablation.run_ablation(tiny_config, tmp_path, trials=1, counts=[1], log=lambda s: None)
+    assert read_record(foreign)["config_hash"] == "0123456789abcdef"  # not replaced

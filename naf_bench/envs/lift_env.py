@@ -42,7 +42,7 @@ Episode:
   one, and stepping further keeps returning it). truncated: ``episode_s``
   reached.
 
-``info`` (every reset and step), measured as the lift test measures:
+``info`` (every reset and step), measured as the lift test measures (both use :mod:`naf_bench.lift.measure`):
 
 - ``height_gain_m``: target height above its settled rest height (m);
 - ``target_in_hand``: a hand geom touches the target now;
@@ -65,9 +65,7 @@ so semantic success then only says the target was touched.
 
 from __future__ import annotations
 
-import inspect
 import math
-from dataclasses import dataclass
 
 import gymnasium
 import mujoco
@@ -76,20 +74,20 @@ from gymnasium import spaces
 
 from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
-from naf_bench.hand.constants import HAND_JOINTS, PREFIX
+from naf_bench.hand.constants import HAND_JOINTS
 from naf_bench.hand.mjcf import hand_joint_ranges
-from naf_bench.lift.protocol import _PartLookup
+from naf_bench.lift import measure
 from naf_bench.objects.parts import PART_NAMES
 from naf_bench.robot.arm_ik import HOME_ARM_QPOS
 from naf_bench.robot.model import (
     ARM_JOINTS,
     ARM_PREFIX,
-    ROBOT_GEOM_GROUP,
     RobotIndex,
     arm_spec,
-    render_free_camera,
+    joint_vector,
     robot_attacher,
 )
+from naf_bench.robot.figures import free_camera, robot_view_option
 from naf_bench.scene.tasks import TASKS, scene_for
 from naf_bench.scene.world import SimulationError, World, build_world
 
@@ -102,18 +100,6 @@ OBS_SIZE = N_ARM + N_HAND + 7 + 7 + 6
 _POSITION_BOUND_M = 10.0
 _VELOCITY_BOUND = 100.0
 _OPTION_KEYS = ("arm_qpos", "hand_qpos")
-_RENDER_VIEW = {name: p.default for name, p in inspect.signature(render_free_camera).parameters.items()
-                if name in ("lookat", "distance_m", "azimuth_deg", "elevation_deg")}
-"""The whole-robot view of :func:`render_free_camera` (its defaults), so both pictures match."""
-
-
-@dataclass(frozen=True)
-class _Contacts:
-    """Hand-target contacts and table contact of the target at one instant."""
-
-    parts: np.ndarray
-    """Part id of every hand-target contact."""
-    target_on_table: bool
 
 
 class LiftEnv(gymnasium.Env):
@@ -166,9 +152,7 @@ class LiftEnv(gymnasium.Env):
         self._target_arg = target
         self._target_parts_arg = None if target_parts is None else tuple(target_parts)
         if self._target_parts_arg is not None:
-            unknown = [p for p in self._target_parts_arg if p not in PART_NAMES]
-            if unknown or not self._target_parts_arg:
-                raise NafBenchError(f"target_parts {list(self._target_parts_arg)} must be non-empty names from: {', '.join(PART_NAMES)}")
+            measure.part_ids(self._target_parts_arg, "target_parts")  # raises for unknown names
 
         # the joint limits do not depend on the scene: read them from the arm's and the hand's own models
         arm_model = arm_spec(cfg.robot).compile()
@@ -210,7 +194,7 @@ class LiftEnv(gymnasium.Env):
 
     def action_from_targets(self, arm_qpos, hand_qpos) -> np.ndarray:
         """The normalised action (float32) that sets these arm (6) and hand (22) joint targets (rad); out-of-range targets clip."""
-        q = np.concatenate([_vector(arm_qpos, N_ARM, "arm_qpos"), _vector(hand_qpos, N_HAND, "hand_qpos")])
+        q = np.concatenate([joint_vector(arm_qpos, N_ARM, "arm_qpos"), joint_vector(hand_qpos, N_HAND, "hand_qpos")])
         a = 2.0 * (q - self.joint_low) / (self.joint_high - self.joint_low) - 1.0
         return np.clip(a, -1.0, 1.0).astype(np.float32)
 
@@ -222,8 +206,8 @@ class LiftEnv(gymnasium.Env):
         unknown = sorted(set(options) - set(_OPTION_KEYS))
         if unknown:
             raise NafBenchError(f"unknown reset options {unknown}; allowed: {', '.join(_OPTION_KEYS)}")
-        arm = HOME_ARM_QPOS.copy() if options.get("arm_qpos") is None else _vector(options["arm_qpos"], N_ARM, "options['arm_qpos']")
-        hand = np.zeros(N_HAND) if options.get("hand_qpos") is None else _vector(options["hand_qpos"], N_HAND, "options['hand_qpos']")
+        arm = HOME_ARM_QPOS.copy() if options.get("arm_qpos") is None else joint_vector(options["arm_qpos"], N_ARM, "options['arm_qpos']")
+        hand = np.zeros(N_HAND) if options.get("hand_qpos") is None else joint_vector(options["hand_qpos"], N_HAND, "options['hand_qpos']")
 
         self.scene_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
         scene = scene_for(self.task, self.scene_seed, self.cfg.world)
@@ -262,17 +246,14 @@ class LiftEnv(gymnasium.Env):
         placed = scene.objects[names.index(target)]
         parts = self._target_parts_arg or tuple(self.task.target_parts) or tuple(p.label for p in placed.model.parts)
         self.target, self.target_parts = target, parts
-        self._target_part_ids = np.array(sorted({PART_NAMES.index(p) for p in parts}))
+        self._target_part_ids = measure.part_ids(parts, "target_parts")
         self._close_renderer()  # it is bound to the previous world's model
         self.world = build_world(scene, self.cfg.world, self.cfg.camera, robot=robot_attacher(self.cfg.robot))
         self.index = RobotIndex.from_model(self.world.model)
-        m = self.world.model
-        body_is_hand = np.array([m.body(b).name.startswith(PREFIX) for b in range(m.nbody)])
-        self._hand_geom = body_is_hand[m.geom_bodyid]
-        self._table_geom = m.geom("table").id
+        self._sensor = measure.ContactSensor(self.world)
         self._target_index = scene.object_index(target)
-        self._target_body = m.body(target).id
-        self._parts = _PartLookup(placed.model)
+        self._target_body = self.world.model.body(target).id
+        self._parts = measure.PartLookup(placed.model)
 
     def step(self, action):
         if self.world is None:
@@ -311,36 +292,17 @@ class LiftEnv(gymnasium.Env):
         ])
         return np.clip(obs, self.observation_space.low, self.observation_space.high)
 
-    def _contacts(self) -> _Contacts:
-        """Hand-target contacts (their parts) and whether the target touches the table (as the lift test classifies them)."""
-        d = self.world.data
-        points = []
-        on_table = False
-        for i in range(d.ncon):
-            c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            o1, o2 = int(self.world.geom_object_id[g1]), int(self.world.geom_object_id[g2])
-            if (g1 == self._table_geom and o2 == self._target_index) or (g2 == self._table_geom and o1 == self._target_index):
-                on_table = True
-            elif (self._hand_geom[g1] and o2 == self._target_index) or (self._hand_geom[g2] and o1 == self._target_index):
-                points.append(c.pos.copy())
-        if points:
-            r = d.xmat[self._target_body].reshape(3, 3)
-            parts = self._parts((np.array(points) - d.xpos[self._target_body]) @ r)
-        else:
-            parts = np.zeros(0, dtype=np.int16)
-        return _Contacts(parts, on_table)
-
     def _measure(self) -> dict:
         """Measure the current state and update the episode's counters (contacts, success run)."""
         d = self.world.data
-        contacts = self._contacts()
-        np.add.at(self._part_counts, contacts.parts, 1)
+        contacts = self._sensor.contacts()
+        points, _ = contacts.of_object(self._target_index)
+        np.add.at(self._part_counts, self._parts.of_world_points(d, self._target_body, points), 1)
         gain = float(d.xpos[self._target_body][2] - self._rest_z)
-        in_hand = len(contacts.parts) > 0
-        lifted = gain >= self.cfg.lift.success_height_m and in_hand and not contacts.target_on_table
-        palm = self.index.hand_root_body_id
-        rel = (d.xpos[self._target_body] - d.xpos[palm]) @ d.xmat[palm].reshape(3, 3)
+        in_hand = self._target_index in contacts.in_hand
+        on_table = self._target_index in contacts.on_table
+        lifted = gain >= self.cfg.lift.success_height_m and in_hand and not on_table
+        rel = measure.in_body_frame(d, self.index.hand_root_body_id, d.xpos[self._target_body])
         if lifted:
             if self._held == 0:
                 self._hold_start_rel, self._hold_drift = rel, 0.0
@@ -348,21 +310,19 @@ class LiftEnv(gymnasium.Env):
             self._hold_drift = max(self._hold_drift, float(np.linalg.norm(rel - self._hold_start_rel)))
         else:
             self._held, self._hold_drift = 0, 0.0
-        return {"height_gain_m": gain, "target_in_hand": in_hand, "target_on_table": contacts.target_on_table,
-                "lift_success": lifted}
+        return {"height_gain_m": gain, "target_in_hand": in_hand, "target_on_table": on_table, "lift_success": lifted}
 
     def _info(self, measured: dict | None) -> dict:
         if measured is None:  # after a blow-up nothing physical can be measured
             measured = {"height_gain_m": 0.0, "target_in_hand": False, "target_on_table": False, "lift_success": False}
-        total = int(self._part_counts.sum())
-        on_target = int(self._part_counts[self._target_part_ids].sum())
+        on_target, total, semantic = measure.majority_on_parts(self._part_counts, self._target_part_ids)
         return {
             **measured,
             "lift_held_s": self._held * self.control_dt_s,
             "hold_drift_m": self._hold_drift,
-            "contacts_by_part": {PART_NAMES[i]: int(c) for i, c in enumerate(self._part_counts) if c},
+            "contacts_by_part": measure.counts_by_part(self._part_counts),
             "on_target_part_fraction": on_target / total if total else 0.0,
-            "semantic_success": total > 0 and on_target > total / 2,
+            "semantic_success": semantic,
             "sim_error": self._sim_error,
             "scene_seed": self.scene_seed,
             "time_s": float(self.world.data.time) - self._start_time_s,
@@ -373,7 +333,7 @@ class LiftEnv(gymnasium.Env):
     def render(self):
         """An RGB frame (H, W, 3) uint8 from a free camera on the robot and the table (render_mode "rgb_array").
 
-        The view is :func:`~naf_bench.robot.model.render_free_camera`'s default one; the renderer is kept
+        The view is :func:`~naf_bench.robot.figures.free_camera`'s default one; the renderer is kept
         for the episode (building one per frame costs several times the frame itself).
         """
         if self.render_mode is None or self.world is None:
@@ -384,16 +344,7 @@ class LiftEnv(gymnasium.Env):
             m.vis.global_.offwidth = max(m.vis.global_.offwidth, width)
             m.vis.global_.offheight = max(m.vis.global_.offheight, height)
             self._renderer = mujoco.Renderer(m, height, width)
-            self._camera = mujoco.MjvCamera()
-            self._camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-            self._camera.lookat[:] = _RENDER_VIEW["lookat"]
-            self._camera.distance = _RENDER_VIEW["distance_m"]
-            self._camera.azimuth = _RENDER_VIEW["azimuth_deg"]
-            self._camera.elevation = _RENDER_VIEW["elevation_deg"]
-            self._scene_option = mujoco.MjvOption()
-            self._scene_option.geomgroup[:] = 0
-            for group in (0, 1, 2, ROBOT_GEOM_GROUP):  # collision geoms (3, 4) stay hidden
-                self._scene_option.geomgroup[group] = 1
+            self._camera, self._scene_option = free_camera(), robot_view_option()
         self._renderer.update_scene(self.world.data, camera=self._camera, scene_option=self._scene_option)
         return self._renderer.render().copy()
 
@@ -406,13 +357,6 @@ class LiftEnv(gymnasium.Env):
         self._close_renderer()
         self.world = None
         self.index = None
-
-
-def _vector(values, n: int, what: str) -> np.ndarray:
-    v = np.asarray(values, dtype=np.float64)
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise NafBenchError(f"{what} must be {n} finite joint angles (rad), got shape {v.shape}")
-    return v
 
 
 if ENV_ID not in gymnasium.registry:  # importing twice (or reloading) must not register twice

@@ -12,11 +12,21 @@ from pathlib import Path
 from typing import Callable
 
 from naf_bench.config import BenchConfig
+from naf_bench.eval import stages
 from naf_bench.eval.demos import load_demo
 from naf_bench.eval.experiments import Row, SceneRef, load_experiments
-from naf_bench.eval.records import load_records, read_record, record_path, write_record
+from naf_bench.eval.records import (
+    AblationSetting,
+    TrialRecord,
+    check_same_settings,
+    load_records,
+    record_path,
+    row_config_hash,
+    write_record,
+)
+from naf_bench.eval.stages import RowContext, SceneRequest
 from naf_bench.eval.tables import write_ablation
-from naf_bench.eval.trials import config_hash, prepare_row, run_trial
+from naf_bench.eval.trials import prepare_row
 
 
 def ablation_rows(counts=None, seeds=None) -> list[tuple[Row, int, bool]]:
@@ -34,27 +44,40 @@ def ablation_rows(counts=None, seeds=None) -> list[tuple[Row, int, bool]]:
     return out
 
 
+def ablation_trial(ctx: RowContext, seed: int, setting: AblationSetting) -> TrialRecord:
+    """One lift-free evaluation: sense, features, field, transfer, then the distance (m) from the hand's query
+    points to the demo's target part in the test cloud."""
+    sensed = stages.sense(SceneRequest(ctx.row.test, int(seed)), ctx.cfg)
+    featured = stages.features(sensed, ctx.backbone, ctx.cfg)
+    scene_field = stages.field(featured, ctx.method, ctx.pretrained, ctx.cfg, ctx.device)
+    transferred = stages.transfer(scene_field, ctx)
+    distance = stages.target_part_distance(ctx.hand, ctx.demo.target_parts, featured, transferred.result)
+    return stages.record(ctx, featured, scene_field, transferred, distance, ablation=setting)
+
+
 def run_ablation(cfg: BenchConfig, out: Path, trials: int | None = None, counts=None, device: str = "cpu",
                  log: Callable[[str], None] = print) -> list[Path]:
-    """Run (or reuse) every ablation setting and write its table and figure; the paths written."""
+    """Run (or reuse) every ablation setting and write its table and figure; the paths written.
+
+    Existing records are reused only if made with the same settings and input files; others are refused (an
+    error naming the record), never replaced.
+    """
     from tqdm import tqdm
 
     ab = load_experiments().ablation
     seeds = list(ab.seeds[:trials]) if trials else list(ab.seeds)
     root = Path(out) / "ablation"
-    want = config_hash(cfg)
-    for row, k, with_demo in ablation_rows(counts, seeds):
-        todo = [s for s in seeds if not record_path(root, row.name, "naf", s).is_file()]
-        for s in seeds:
-            p = record_path(root, row.name, "naf", s)
-            if p.is_file() and read_record(p).get("config_hash") != want:
-                todo.append(s)  # made with other settings: rerun and replace
+    rows = ablation_rows(counts, seeds)
+    todo_by_row = []
+    for row, k, with_demo in rows:  # every existing record is checked before anything runs
+        paths = {s: record_path(root, row.name, "naf", s) for s in seeds}
+        check_same_settings([p for p in paths.values() if p.is_file()], row_config_hash(cfg, row))
+        todo_by_row.append((row, AblationSetting(k, with_demo), [s for s, p in paths.items() if not p.is_file()]))
+    for row, setting, todo in todo_by_row:
         if not todo:
             continue
         log(f"{row.name}: pre-training on {', '.join(map(str, row.pretrain))}")
         ctx = prepare_row(row, "naf", cfg, device, log)
-        for seed in tqdm(sorted(set(todo)), desc=row.name, unit="scene", leave=False):
-            rec = run_trial(ctx, seed, lift=False)
-            rec["ablation"] = {"scenes": k, "with_demo_scene": with_demo}
-            write_record(record_path(root, row.name, "naf", seed), rec)
+        for seed in tqdm(todo, desc=row.name, unit="scene", leave=False):
+            write_record(record_path(root, row.name, "naf", seed), ablation_trial(ctx, seed, setting))
     return write_ablation(Path(out), load_records(root))

@@ -128,33 +128,10 @@ def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None]
     return None, lift
 
 
-def demo_picture(lift: LiftTest, grasp: Grasp, title: str) -> bytes:
-    """Two panels: the grasp pose (placed kinematically) and the end of the hold (after a fresh lift test)."""
-    from naf_bench.robot.model import render_free_camera
-    from naf_bench.viz import _figure, figure_png_bytes
-
-    target_pos = lift.world.data.xpos[lift.world.model.body(lift.target).id].copy()
-    panels = []
-    lift.pose_kinematically(grasp)
-    panels.append(("grasp pose", render_free_camera(lift.world.model, lift.world.data, lookat=target_pos, distance_m=0.7,
-                                                    azimuth_deg=60, elevation_deg=-35, width_px=480, height_px=400)))
-    result = lift.run(grasp)
-    end = lift.world.data.xpos[lift.world.model.body(lift.target).id].copy()
-    panels.append((f"after lift and hold: {result.outcome}", render_free_camera(
-        lift.world.model, lift.world.data, lookat=end, distance_m=0.8, azimuth_deg=60, elevation_deg=-20, width_px=480, height_px=400)))
-    plt = _figure()
-    fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.3), dpi=100)
-    for ax, (name, image) in zip(axes, panels):
-        ax.imshow(image)
-        ax.set_title(name, fontsize=10)
-        ax.axis("off")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return figure_png_bytes(fig)
-
-
 def make_demos(names: list[str] | None, cfg: BenchConfig, folder: Path = DEMO_DIR, log: Callable[[str], None] = print) -> dict[str, bool]:
     """Synthesise the named demos (default: all) and write ``<name>.json`` and ``<name>.png``; name -> found."""
+    from naf_bench.eval.pictures import demo_picture  # not at the top: eval.pictures imports this module
+
     experiments = load_experiments()
     specs = [experiments.demo(n) for n in names] if names else list(experiments.demos)
     for spec in specs:  # validate every task before the slow work
@@ -188,7 +165,7 @@ def replay_demo(name: str, cfg: BenchConfig, seed: int | None = None, record_pat
     recording = TrialRecording(joint_names=list(ARM_JOINTS + HAND_JOINTS)) if record_path is not None else None
     result = lift.run(demo.grasp, recording=recording)
     if recording is not None:
-        from naf_bench.robot.model import render_free_camera
+        from naf_bench.robot.figures import render_free_camera
         from naf_bench.sensing.observe import observe
 
         # the final state (end of the hold) as a picture beside the recording
@@ -200,3 +177,22 @@ def replay_demo(name: str, cfg: BenchConfig, seed: int | None = None, record_pat
         recording.cloud_points, recording.cloud_colors = obs.cloud.points, obs.cloud.colors
         recording.write(record_path)
     return result
+
+
+def field_demo(task: str, demo: str | None = None):
+    """The demo whose energy ``naf-bench field`` slices in ``task``'s field, as a :class:`naf_bench.fields.show.DemoHand`:
+    ``demo`` by name, or by default the demo of the first row testing ``task``, else a demo made in ``task``; None when
+    ``demo`` is "none" or no such demo has been synthesised."""
+    from naf_bench.fields.show import DemoHand
+
+    if demo is not None and demo.lower() == "none":
+        return None
+    if demo is None:
+        exp = load_experiments()
+        names = [r.demo for r in exp.rows_for_test(task)] + [d.name for d in exp.demos if d.task == task]
+        names = [n for n in names if demo_path(n).is_file()]
+        if not names:
+            return None
+        demo = names[0]
+    d = load_demo(demo)
+    return DemoHand(d.name, TASKS.get(d.task), d.seed, d.grasp.position, d.grasp.rotation, d.grasp.joints)

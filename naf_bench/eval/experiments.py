@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+from naf_bench.coerce import Source, coerce, read_section
 from naf_bench.errors import NafBenchError
 from naf_bench.paths import EXPERIMENTS_FILE
 
@@ -21,12 +22,13 @@ class SceneRef:
     task: str
     seed: int
 
-    @staticmethod
-    def parse(text: str, where: str) -> "SceneRef":
+    @classmethod
+    def from_text(cls, text: str) -> SceneRef:
+        """``task:seed`` parsed; any other text raises ValueError."""
         task, sep, seed = text.partition(":")
         if not sep or not task or not seed.lstrip("-").isdigit():
-            raise NafBenchError(f"{where}: scene {text!r} is not of the form task:seed")
-        return SceneRef(task, int(seed))
+            raise ValueError(f"scene {text!r} is not of the form task:seed")
+        return cls(task, int(seed))
 
     def __str__(self) -> str:
         return f"{self.task}:{self.seed}"
@@ -90,71 +92,56 @@ class Experiments:
         return [r for r in self.rows if r.test == test_task]
 
 
-def _field(table: dict, key: str, kind, where: str):
-    if key not in table:
-        raise NafBenchError(f"{where}: missing field {key!r}")
-    value = table[key]
-    if not isinstance(value, kind):
-        raise NafBenchError(f"{where}: field {key!r} must be {getattr(kind, '__name__', kind)}, got {type(value).__name__}")
-    return value
+@dataclass(frozen=True)
+class _ExperimentsFile:
+    """The top level of the experiments file: ``[[row]]`` and ``[[demo]]`` tables, one ``[ablation]``."""
+
+    row: tuple[dict, ...]
+    ablation: dict
+    demo: tuple[dict, ...] = ()
+
+
+def _source(where: str) -> Source:
+    return Source(lambda field: f"{where}: field {field!r}")
+
+
+def _named_section(cls, table: dict, where: str, index: int):
+    """A ``cls`` from one ``[[row]]`` or ``[[demo]]`` table; errors name it "row 'x'" once its name is read."""
+    numbered = _source(f"{where} {index + 1}")
+    if "name" not in table:
+        raise numbered.error("name", "missing (required)")
+    name = coerce(table["name"], str, "name", numbered)
+    return read_section(cls, table, "", _source(f"{where} {name!r}"))
 
 
 def parse_experiments(data: dict, source: str) -> Experiments:
     """Validate the experiments TOML; every problem names the file, the row and the field."""
-    rows = []
-    for i, raw in enumerate(_field(data, "row", list, source)):
-        where = f"{source}: row {i + 1}"
-        name = _field(raw, "name", str, where)
-        where = f"{source}: row {name!r}"
-        table = _field(raw, "table", str, where)
-        if table not in TABLES:
-            raise NafBenchError(f"{where}: field 'table' is {table!r}; allowed: {', '.join(TABLES)}")
-        seeds = _field(raw, "seeds", list, where)
-        if not seeds or not all(isinstance(s, int) for s in seeds):
-            raise NafBenchError(f"{where}: field 'seeds' must be a non-empty list of integers")
-        paper = _field(raw, "paper", dict, where)
-        rows.append(
-            Row(
-                name=name,
-                table=table,
-                pretrain=tuple(SceneRef.parse(s, where) for s in _field(raw, "pretrain", list, where)),
-                demo=_field(raw, "demo", str, where),
-                test=_field(raw, "test", str, where),
-                seeds=tuple(seeds),
-                paper={str(k): int(v) for k, v in paper.items()},
-            )
-        )
+    doc = read_section(_ExperimentsFile, data, "", _source(source))
+    rows = tuple(_named_section(Row, raw, f"{source}: row", i) for i, raw in enumerate(doc.row))
+    for r in rows:
+        where = f"{source}: row {r.name!r}"
+        if r.table not in TABLES:
+            raise NafBenchError(f"{where}: field 'table' is {r.table!r}; allowed: {', '.join(TABLES)}")
+        if not r.seeds:
+            raise _source(where).error("seeds", "needs at least one seed")
     names = [r.name for r in rows]
     if len(set(names)) != len(names):
         raise NafBenchError(f"{source}: duplicate row names")
-    raw = _field(data, "ablation", dict, source)
     where = f"{source}: [ablation]"
-    ablation = Ablation(
-        demo=_field(raw, "demo", str, where),
-        evaluate=_field(raw, "evaluate", str, where),
-        seeds=tuple(_field(raw, "seeds", list, where)),
-        pretrain_pool=tuple(SceneRef.parse(s, where) for s in _field(raw, "pretrain_pool", list, where)),
-        scene_counts=tuple(_field(raw, "scene_counts", list, where)),
-    )
+    ablation = read_section(Ablation, doc.ablation, "", _source(where))
+    if not ablation.scene_counts:
+        raise _source(where).error("scene_counts", "needs at least one count")
     if max(ablation.scene_counts) > len(ablation.pretrain_pool):
         raise NafBenchError(f"{where}: scene_counts exceed the {len(ablation.pretrain_pool)} scenes of pretrain_pool")
-    demos = []
-    for i, raw in enumerate(data.get("demo", [])):
-        where = f"{source}: demo {i + 1}"
-        name = _field(raw, "name", str, where)
-        where = f"{source}: demo {name!r}"
-        parts = _field(raw, "target_parts", list, where)
-        if not parts or not all(isinstance(p, str) for p in parts):
-            raise NafBenchError(f"{where}: field 'target_parts' must be a non-empty list of part names")
-        target = raw.get("target")
-        if target is not None and not isinstance(target, str):
-            raise NafBenchError(f"{where}: field 'target' must be str")
-        demos.append(DemoSpec(name, _field(raw, "task", str, where), _field(raw, "seed", int, where), tuple(parts), target))
+    demos = tuple(_named_section(DemoSpec, raw, f"{source}: demo", i) for i, raw in enumerate(doc.demo))
+    for d in demos:
+        if not d.target_parts:
+            raise _source(f"{source}: demo {d.name!r}").error("target_parts", "needs at least one part")
     known = {d.name for d in demos}
     for r in rows:
         if demos and r.demo not in known:
             raise NafBenchError(f"{source}: row {r.name!r} uses demo {r.demo!r}, which no [[demo]] defines")
-    return Experiments(tuple(rows), ablation, tuple(demos))
+    return Experiments(rows, ablation, demos)
 
 
 def load_experiments(path: Path | None = None) -> Experiments:
@@ -172,3 +159,28 @@ def _load_cached(path: str) -> Experiments:
     except tomllib.TOMLDecodeError as exc:
         raise NafBenchError(f"experiments file {path!r} is not valid TOML: {exc}") from None
     return parse_experiments(data, path)
+
+
+def select_row(experiments: Experiments, test_task: str, demo: str | None = None) -> Row:
+    """The first row testing ``test_task`` (with ``demo``, if given); bad names list what is allowed."""
+    rows = experiments.rows_for_test(test_task)
+    if not rows:
+        tested = sorted({r.test for r in experiments.rows})
+        raise NafBenchError(f"task {test_task!r} is the test task of no table row; test tasks: {', '.join(tested)}")
+    if demo is not None:
+        experiments.demo(demo)
+        rows = [r for r in rows if r.demo == demo]
+        if not rows:
+            demos = sorted({r.demo for r in experiments.rows_for_test(test_task)})
+            raise NafBenchError(f"no row tests {test_task!r} with demo {demo!r}; its demos: {', '.join(demos)}")
+    return rows[0]
+
+
+def trial_seeds(row: Row, first: int | None = None, count: int | None = None) -> list[int]:
+    """The row's own seeds, or ``count`` consecutive seeds from ``first`` (each defaulting to the row's)."""
+    if count is not None and count < 1:
+        raise NafBenchError(f"--trials must be at least 1, got {count}")
+    if first is None and count is None:
+        return list(row.seeds)
+    start = row.seeds[0] if first is None else first
+    return list(range(start, start + (len(row.seeds) if count is None else count)))

@@ -1,5 +1,4 @@
-"""Pictures of a transfer (paper Fig. 3 and 5): the demo hand in its scene, the transferred hand in the test
-scene, and the optimisation trajectory of the palm, all from the stored trial record and re-sensed scenes."""
+"""Pictures of trials: a transfer (paper Fig. 3 and 5) from its stored record and re-sensed scenes; a demo's grasp and lift."""
 
 from __future__ import annotations
 
@@ -11,8 +10,10 @@ import torch
 from naf_bench.config import BenchConfig
 from naf_bench.eval.demos import load_demo
 from naf_bench.eval.records import read_record
+from naf_bench.lift.protocol import Grasp, LiftTest
 from naf_bench.objects.parts import PART_NAMES
-from naf_bench.viz import _figure, figure_png_bytes
+from naf_bench.robot.figures import render_free_camera
+from naf_bench.viz import figure_png_bytes, pyplot, set_cube_limits
 
 _PART_COLOURS = np.array([[0.6, 0.6, 0.6]] + [list(c) for c in __import__("matplotlib").colormaps["tab20"](np.linspace(0, 1, 20))[:, :3]])
 
@@ -34,13 +35,7 @@ def _panel(ax, cloud_pts, cloud_cols, hand_pts, title, trajectory=None):
         t = np.asarray(trajectory)
         ax.plot(t[:, 0], t[:, 1], t[:, 2], color="#2e9e57", lw=1.5)
         ax.scatter(t[:, 0], t[:, 1], t[:, 2], c=np.linspace(0.3, 1.0, len(t)), cmap="Greens", s=6, depthshade=False)
-    everything = np.concatenate([cloud_pts, hand_pts])
-    lo, hi = everything.min(0), everything.max(0)
-    c, r = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 0.05)
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(max(c[2] - r, -0.01), c[2] + r)
-    ax.set_box_aspect((1, 1, 1))
+    set_cube_limits(ax, np.concatenate([cloud_pts, hand_pts]), floor_z=-0.01)
     ax.view_init(elev=25, azim=-120)
     ax.set_title(title, fontsize=9)
     ax.set_xticklabels([])
@@ -63,7 +58,7 @@ def transfer_figure(record_file: Path, cfg: BenchConfig) -> bytes:
     demo_hand = _hand_points(hand, demo.grasp.position, demo.grasp.rotation, demo.grasp.joints)
     g = rec["grasp"]
     test_hand = _hand_points(hand, g["position"], g["rotation"], g["joints"])
-    plt = _figure()
+    plt = pyplot()
     fig = plt.figure(figsize=(10, 4.8), dpi=100)
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     _panel(ax, demo_feats.points, _part_colours(demo_feats.part_ids), demo_hand, f"demo {demo.name} ({', '.join(demo.target_parts)})")
@@ -78,4 +73,26 @@ def transfer_figure(record_file: Path, cfg: BenchConfig) -> bytes:
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 7), fontsize=7, frameon=False)
     fig.suptitle(rec["row"], fontsize=10)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
+    return figure_png_bytes(fig)
+
+
+def demo_picture(lift: LiftTest, grasp: Grasp, title: str) -> bytes:
+    """Two panels: the grasp pose (placed kinematically) and the end of the hold (after a fresh lift test)."""
+    target_pos = lift.world.data.xpos[lift.world.model.body(lift.target).id].copy()
+    panels = []
+    lift.pose_kinematically(grasp)
+    panels.append(("grasp pose", render_free_camera(lift.world.model, lift.world.data, lookat=target_pos, distance_m=0.7,
+                                                    azimuth_deg=60, elevation_deg=-35, width_px=480, height_px=400)))
+    result = lift.run(grasp)
+    end = lift.world.data.xpos[lift.world.model.body(lift.target).id].copy()
+    panels.append((f"after lift and hold: {result.outcome}", render_free_camera(
+        lift.world.model, lift.world.data, lookat=end, distance_m=0.8, azimuth_deg=60, elevation_deg=-20, width_px=480, height_px=400)))
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.3), dpi=100)
+    for ax, (name, image) in zip(axes, panels):
+        ax.imshow(image)
+        ax.set_title(name, fontsize=10)
+        ax.axis("off")
+    fig.suptitle(title)
+    fig.tight_layout()
     return figure_png_bytes(fig)

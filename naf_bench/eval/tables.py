@@ -15,6 +15,7 @@ import numpy as np
 
 from naf_bench.eval.experiments import TABLES, Experiments
 from naf_bench.eval.metrics import wilson_interval
+from naf_bench.eval.readme_blocks import refresh_readmes
 from naf_bench.eval.records import load_records
 from naf_bench.io import atomic_write_bytes
 
@@ -152,7 +153,7 @@ OUTCOME_COLOURS = {"success": "#2e9e57", "slipped": "#9fd39b", "dropped": "#f2b1
 def outcomes_figure(experiments: Experiments, records: list[dict]) -> bytes:
     """PNG: stacked bars of trial outcomes, one bar per (table, method)."""
     from naf_bench.lift.protocol import OUTCOMES
-    from naf_bench.viz import _figure, figure_png_bytes
+    from naf_bench.viz import figure_png_bytes, pyplot
 
     rows = {row.name: row for row in experiments.rows}
     mine = [r for r in records if "outcome" in r and r.get("row") in rows]
@@ -163,7 +164,7 @@ def outcomes_figure(experiments: Experiments, records: list[dict]) -> bytes:
             if recs:
                 bars.append(Counter(r["outcome"] for r in recs))
                 labels.append(f"{table}\n{METHOD_LABEL[m]}")
-    plt = _figure()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(max(5.0, 0.75 * len(bars) + 2.5), 3.8), dpi=110)
     bottom = np.zeros(len(bars))
     for o in OUTCOMES:
@@ -199,6 +200,37 @@ def write_tables(experiments: Experiments, results: Path) -> list[Path]:
     path = figures / "outcomes.png"
     atomic_write_bytes(path, outcomes_figure(experiments, records))
     written.append(path)
+    return written + refresh_readmes(results)
+
+
+def run_tables(rows, methods, cfg, out: Path, options, trials: int | None = None, log=print) -> None:
+    """Run (or finish: existing records of the same settings are kept) every ``row`` x ``method``, ``trials`` seeds a row
+    (default: the row's own seeds); ``options`` is a :class:`naf_bench.eval.options.RunOptions`."""
+    from naf_bench.eval.runs import run_row, summarise
+
+    for row in rows:
+        seeds = list(row.seeds[:trials]) if trials else list(row.seeds)
+        for method in methods:
+            records = run_row(row, method, seeds, cfg, out, resume=True, workers=options.workers, device=options.device,
+                              plugins=options.plugins, log=log)
+            log(f"{method:>9} | {row.name}: {summarise(records)}")
+
+
+def write_row_pictures(rows, methods, cfg, out: Path) -> list[Path]:
+    """``out/figures/rows/<row>__<method>.png``: demo and transferred grasp of each row's first seed, where recorded."""
+    from naf_bench.eval.pictures import transfer_figure
+    from naf_bench.eval.records import record_path, slug
+
+    folder = Path(out) / "figures" / "rows"
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for row in rows:
+        for method in methods:
+            rec = record_path(out, row.name, method, row.seeds[0])
+            if rec.is_file():
+                path = folder / f"{slug(row.name)}__{method}.png"
+                atomic_write_bytes(path, transfer_figure(rec, cfg))
+                written.append(path)
     return written
 
 
@@ -216,7 +248,7 @@ def ablation_summary(records: list[dict]) -> dict[tuple[int, bool], list[float]]
 
 def write_ablation(results: Path, records: list[dict]) -> list[Path]:
     """``results/tables/ablation.md`` and ``results/figures/ablation.png`` from ablation records."""
-    from naf_bench.viz import _figure, figure_png_bytes
+    from naf_bench.viz import figure_png_bytes, pyplot
 
     summary = ablation_summary(records)
     counts = sorted({k for k, _ in summary})
@@ -236,7 +268,7 @@ def write_ablation(results: Path, records: list[dict]) -> list[Path]:
     tables.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(tables / "ablation.md", ("\n".join(lines) + "\n").encode())
 
-    plt = _figure()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.4), dpi=110)
     for with_demo, colour, label in ((False, "#4c72b0", "demo scene not in pre-training"), (True, "#dd8452", "demo scene in pre-training")):
         xs = [k for k in counts if summary.get((k, with_demo))]
@@ -252,4 +284,4 @@ def write_ablation(results: Path, records: list[dict]) -> list[Path]:
     figures = Path(results) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(figures / "ablation.png", figure_png_bytes(fig))
-    return [tables / "ablation.md", figures / "ablation.png"]
+    return [tables / "ablation.md", figures / "ablation.png"] + refresh_readmes(results)

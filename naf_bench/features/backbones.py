@@ -7,8 +7,9 @@ that are needed, gives exactly what upsampling the whole grid to image size
 would (``torch.nn.functional.interpolate``, bilinear, ``align_corners=False``)
 without holding H x W x C floats per view.
 
-Add a backbone with ``@BACKBONES.register("name")`` on a :class:`Backbone`
-subclass; ``naf-bench list`` shows its ``description``.
+Add a backbone with ``@BACKBONES.register`` on a :class:`Backbone` subclass
+that sets the class attributes ``name`` and ``description`` (shown by
+``naf-bench list``).
 """
 
 from __future__ import annotations
@@ -67,6 +68,8 @@ def _source_index(dst: np.ndarray, n_src: int, n_dst: int) -> tuple[np.ndarray, 
 class Backbone:
     """Per-view patch features of a scene's RGBD views."""
 
+    name: str = ""
+    """The name it is registered under in :data:`BACKBONES` (``--backbone``)."""
     description: str = ""
     """One line for `naf-bench list`."""
 

@@ -67,8 +67,9 @@ def resized_shape(height: int, width: int, short_side: int, patch: int) -> tuple
     return (max(patch, int(round(height * scale / patch)) * patch), max(patch, int(round(width * scale / patch)) * patch))
 
 
-@BACKBONES.register("dinov2")
+@BACKBONES.register
 class Dinov2Backbone(Backbone):
+    name = "dinov2"
     description = "DINOv2 ViT-S/14 or ViT-B/14 (transformers), last-layer patch tokens; local weights only, never downloaded."
 
     def __init__(self, cfg: FeatureConfig, device: str = "cpu"):

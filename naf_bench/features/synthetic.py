@@ -170,8 +170,9 @@ def pool_patches(image: np.ndarray, patch: int) -> np.ndarray:
     return (sums / n[..., None]).astype(np.float32)
 
 
-@BACKBONES.register("synthetic")
+@BACKBONES.register
 class SyntheticBackbone(Backbone):
+    name = "synthetic"
     description = ("Offline stand-in for a 2D foundation model (not DINOv2): part-label, in-part position and object "
                    "codes from the renderer's segmentation, patch-pooled and noised; quality is a parameter.")
 

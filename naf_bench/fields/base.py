@@ -18,6 +18,7 @@ import dataclasses
 import hashlib
 import io
 import json
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -105,7 +106,8 @@ class FieldKind:
         if not scenes:
             raise NafBenchError(f"field {self.name!r} needs at least one pre-training scene")
         key = cache_key(self.name, self.hashed_config(cfg), seed, [self.training_arrays(s) for s in scenes])
-        path = Path(cfg.cache_dir) / f"{self.name}-{key[:20]}.pt" if cfg.cache_dir else None
+        folder = cache_folder(cfg.cache_dir)
+        path = folder / f"{self.name}-{key[:20]}.pt" if folder is not None else None
         if path is not None and path.is_file():
             try:
                 payload = torch.load(io.BytesIO(path.read_bytes()), map_location=device, weights_only=True)
@@ -130,6 +132,24 @@ class FieldKind:
             atomic_write_bytes(path, buf.getvalue())
             trained.cache_path = path
         return trained
+
+
+def cache_folder(cache_dir: str | None) -> Path | None:
+    """The folder of cached pre-training for the setting ``fields.cache_dir``; None when caching is off ("").
+
+    An explicit folder wins; None looks up, in order, $NAF_BENCH_CACHE_DIR,
+    $XDG_CACHE_HOME/naf-bench (an absolute $XDG_CACHE_HOME only, as the XDG
+    spec asks) and ~/.cache/naf-bench. Unset and empty variables are skipped.
+    """
+    if cache_dir is not None:
+        return Path(cache_dir).expanduser() if cache_dir else None
+    own = os.environ.get("NAF_BENCH_CACHE_DIR")
+    if own:
+        return Path(own).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    if xdg and Path(xdg).is_absolute():
+        return Path(xdg) / "naf-bench"
+    return Path.home() / ".cache" / "naf-bench"
 
 
 def cache_key(kind: str, config: object, seed: int, scene_arrays: list[list[np.ndarray]]) -> str:

@@ -67,5 +67,5 @@ class FieldsConfig:
     """SparseDFF pruning and refinement."""
     naf: NAFConfig = field(default_factory=NAFConfig)
     """The Neural Attention Field."""
-    cache_dir: str = "cache"
-    """Folder for pre-trained decoders and refiners, keyed by a hash of their scenes and settings; empty disables caching."""
+    cache_dir: str | None = None
+    """Folder of cached pre-trained decoders and refiners (keyed by a hash of scenes and settings); None: $NAF_BENCH_CACHE_DIR, else $XDG_CACHE_HOME/naf-bench, else ~/.cache/naf-bench; "" disables caching."""

@@ -9,7 +9,7 @@ from naf_bench.fields.idw import IDWField, thinned
 from naf_bench.fields.registry import FIELDS
 
 
-@FIELDS.register("dff")
+@FIELDS.register
 class DFFKind(FieldKind):
     name = "dff"
     description = "DFF: each point's feature averaged over the views that see it, inverse-distance weighted (Eq. 2)."

@@ -344,7 +344,7 @@ class NAFField(FeatureField):
         return self.decoder.query(points, self.keys, self.chunk_pairs)
 
 
-@FIELDS.register("naf")
+@FIELDS.register
 class NAFKind(FieldKind):
     name = "naf"
     description = "Neural Attention Field: a distance-biased transformer decoder over multi-view point features, trained self-supervised (cyclic MNN + InfoNCE)."

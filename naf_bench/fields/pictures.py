@@ -44,22 +44,17 @@ def pca_figure(points: np.ndarray, raw: np.ndarray, through_field: np.ndarray, t
     One PCA basis (fitted on the raw features) colours both rows, so equal
     colours mean equal features.
     """
-    from naf_bench.viz import _figure, figure_png_bytes
+    from naf_bench.viz import figure_png_bytes, pyplot, set_cube_limits
 
-    plt = _figure()
+    plt = pyplot()
     pca = FeaturePCA(raw)
     rows = [("raw point features", pca.colours(raw)), ("field at the points", pca.colours(through_field))]
     fig = plt.figure(figsize=(10, 9), dpi=100)
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    centre, radius = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 0.05)
     for r, (name, colours) in enumerate(rows):
         for c, (elev, azim, view) in enumerate([(30, -60, "oblique"), (90, -90, "top (x right, y up)")]):
             ax = fig.add_subplot(2, 2, 2 * r + c + 1, projection="3d")
             ax.scatter(points[:, 0], points[:, 1], points[:, 2], c=colours / 255.0, s=1.0, depthshade=False, linewidths=0)
-            ax.set_xlim(centre[0] - radius, centre[0] + radius)
-            ax.set_ylim(centre[1] - radius, centre[1] + radius)
-            ax.set_zlim(centre[2] - radius, centre[2] + radius)
-            ax.set_box_aspect((1, 1, 1))
+            set_cube_limits(ax, points)
             ax.view_init(elev=elev, azim=azim)
             ax.set_xlabel("x (m)")
             ax.set_ylabel("y (m)")

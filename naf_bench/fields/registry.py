@@ -1,7 +1,7 @@
 """``FIELDS``: the field kinds by name (``dff``, ``sparsedff``, ``naf``), each a :class:`~naf_bench.fields.base.FieldKind`.
 
-Register a new kind with ``@FIELDS.register("name")`` on a FieldKind subclass;
-the registry holds one instance of each.
+Register a new kind with ``@FIELDS.register`` on a FieldKind subclass that
+sets the class attribute ``name``; the registry holds one instance of each.
 """
 
 from __future__ import annotations
@@ -10,12 +10,11 @@ from naf_bench.registry import Registry
 
 
 class _KindRegistry(Registry):
-    def register(self, name: str):
-        def decorate(cls):
-            self.add(name, cls())
-            return cls
+    """Decorating a FieldKind subclass registers one instance of it under its ``name``."""
 
-        return decorate
+    def register(self, cls):
+        super().register(cls())
+        return cls
 
 
 FIELDS = _KindRegistry("field")

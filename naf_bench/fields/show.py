@@ -97,9 +97,9 @@ def energy_slices(field: FeatureField, hand_points: np.ndarray, demo_features: t
 
 def energy_figure(slices: dict, cloud: np.ndarray, title: str, demo_palm: np.ndarray | None = None) -> bytes:
     """PNG of the two energy slices, the cloud's points near each plane in black (yellow = low energy)."""
-    from naf_bench.viz import _figure, figure_png_bytes
+    from naf_bench.viz import figure_png_bytes, pyplot
 
-    plt = _figure()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), dpi=100)
     for ax, (name, (a, b, e, level)), (ia, ib, ic, label) in zip(
             axes, slices.items(), [(0, 1, 2, ("x (m)", "y (m)", "z")), (0, 2, 1, ("x (m)", "z (m)", "y"))]):

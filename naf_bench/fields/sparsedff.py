@@ -21,7 +21,7 @@ from naf_bench.fields.idw import IDWField, thinned
 from naf_bench.fields.registry import FIELDS
 
 
-@FIELDS.register("sparsedff")
+@FIELDS.register
 class SparseDFFKind(FieldKind):
     name = "sparsedff"
     description = "SparseDFF: per-view points pruned by cross-view votes, features refined by an MLP trained with cross-view InfoNCE, Eq. 2."

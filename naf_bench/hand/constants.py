@@ -26,14 +26,18 @@ HAND_MOUNT_BODY = "robot0:hand mount"
 FINGERS = ("ff", "mf", "rf", "lf", "th")
 """Finger keys: first (index), middle, ring, little, thumb."""
 
-FINGER_JOINTS: dict[str, tuple[str, ...]] = {
-    "ff": ("robot0:FFJ3", "robot0:FFJ2", "robot0:FFJ1", "robot0:FFJ0"),
-    "mf": ("robot0:MFJ3", "robot0:MFJ2", "robot0:MFJ1", "robot0:MFJ0"),
-    "rf": ("robot0:RFJ3", "robot0:RFJ2", "robot0:RFJ1", "robot0:RFJ0"),
-    "lf": ("robot0:LFJ4", "robot0:LFJ3", "robot0:LFJ2", "robot0:LFJ1", "robot0:LFJ0"),
-    "th": ("robot0:THJ4", "robot0:THJ3", "robot0:THJ2", "robot0:THJ1", "robot0:THJ0"),
+_KNUCKLE_TO_TIP = ("knuckle", "proximal", "middle", "distal")
+FINGER_LINKS: dict[str, tuple[str, ...]] = {
+    finger: tuple(PREFIX + finger + body for body in bodies)
+    for finger, bodies in (("ff", _KNUCKLE_TO_TIP), ("mf", _KNUCKLE_TO_TIP), ("rf", _KNUCKLE_TO_TIP),
+                           ("lf", ("metacarpal",) + _KNUCKLE_TO_TIP), ("th", ("base", "proximal", "hub", "middle", "distal")))
 }
-"""The joints of each finger, from the palm outwards."""
+"""The bodies of each finger, from the palm outwards ("robot0:ffknuckle" ... "robot0:thdistal")."""
+
+FINGER_JOINTS: dict[str, tuple[str, ...]] = {
+    finger: tuple(f"{PREFIX}{finger.upper()}J{k}" for k in reversed(range(len(links)))) for finger, links in FINGER_LINKS.items()
+}
+"""The joints of each finger, from the palm outwards, one a body ("robot0:FFJ3" moves the knuckle ... "robot0:FFJ0" the distal)."""
 
 HAND_JOINTS: tuple[str, ...] = tuple(j for f in FINGERS for j in FINGER_JOINTS[f])
 """The 22 optimised finger joints, in the order of the torch model's joint vector."""
@@ -41,31 +45,16 @@ HAND_JOINTS: tuple[str, ...] = tuple(j for f in FINGERS for j in FINGER_JOINTS[f
 WRIST_JOINTS = ("robot0:WRJ1", "robot0:WRJ0")
 """The 2 wrist joints, locked as in the paper: WRJ1 radial/ulnar deviation (about y), WRJ0 flexion (about x; positive towards the palm side)."""
 
-FINGER_LINKS: dict[str, tuple[str, ...]] = {
-    "ff": ("robot0:ffknuckle", "robot0:ffproximal", "robot0:ffmiddle", "robot0:ffdistal"),
-    "mf": ("robot0:mfknuckle", "robot0:mfproximal", "robot0:mfmiddle", "robot0:mfdistal"),
-    "rf": ("robot0:rfknuckle", "robot0:rfproximal", "robot0:rfmiddle", "robot0:rfdistal"),
-    "lf": ("robot0:lfmetacarpal", "robot0:lfknuckle", "robot0:lfproximal", "robot0:lfmiddle", "robot0:lfdistal"),
-    "th": ("robot0:thbase", "robot0:thproximal", "robot0:thhub", "robot0:thmiddle", "robot0:thdistal"),
-}
-"""The bodies of each finger, from the palm outwards."""
-
 HAND_LINKS: tuple[str, ...] = (HAND_ROOT_BODY,) + tuple(b for f in FINGERS for b in FINGER_LINKS[f])
 """The palm and every finger body: the links the torch model moves (23)."""
 
 DISTAL_LINKS = tuple(FINGER_LINKS[f][-1] for f in FINGERS)
 """Fingertip links (query points weighted x4)."""
 
-MIDDLE_LINKS = ("robot0:ffmiddle", "robot0:mfmiddle", "robot0:rfmiddle", "robot0:lfmiddle", "robot0:thmiddle")
+MIDDLE_LINKS = tuple(FINGER_LINKS[f][-2] for f in FINGERS)
 """Middle phalanx links (query points weighted x3.2)."""
 
-FINGERTIP_SITES: dict[str, str] = {
-    "ff": "robot0:S_fftip",
-    "mf": "robot0:S_mftip",
-    "rf": "robot0:S_rftip",
-    "lf": "robot0:S_lftip",
-    "th": "robot0:S_thtip",
-}
+FINGERTIP_SITES: dict[str, str] = {finger: f"{PREFIX}S_{finger}tip" for finger in FINGERS}
 """A site at the end of each fingertip."""
 
 COUPLED_JOINTS: tuple[tuple[str, str], ...] = (

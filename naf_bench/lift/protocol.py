@@ -18,7 +18,7 @@ Protocol (DESIGN.md section 4, after DexGraspBench's tabletop test plus a hold):
    past a joint limit is clipped there: the record says how much was clipped.
 6. Lift the palm ``lift_height_m`` straight up (IK), then hold ``hold_time_s``.
 
-Success (all measured in physics):
+Success (all measured in physics, with :mod:`naf_bench.lift.measure`, as the gym env measures):
 
 - lift: the target ends at least ``success_height_m`` above its rest height,
   touches the hand and not the table, and moves less than ``max_drift_m``
@@ -39,13 +39,12 @@ from dataclasses import asdict, dataclass, field
 
 import mujoco
 import numpy as np
-from scipy.spatial import cKDTree
 
 from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
-from naf_bench.hand.constants import HAND_JOINTS, PREFIX
+from naf_bench.hand.constants import HAND_JOINTS
+from naf_bench.lift import measure
 from naf_bench.lift.config import LiftConfig
-from naf_bench.objects.library import labelled_mesh
 from naf_bench.objects.parts import PART_NAMES
 from naf_bench.robot.arm_ik import ArmIK
 from naf_bench.robot.config import RobotConfig
@@ -109,24 +108,6 @@ class LiftResult:
         return asdict(self)
 
 
-class _PartLookup:
-    """Part of the nearest labelled surface point of an object, in the object frame."""
-
-    def __init__(self, model):
-        verts, faces, ids = labelled_mesh(model)
-        tri = verts[faces]
-        # face centroids and the three vertices of each face carry its label
-        points = np.concatenate([tri.mean(axis=1), tri[:, 0], tri[:, 1], tri[:, 2]])
-        self.labels = np.concatenate([ids] * 4)
-        self.tree = cKDTree(points)
-
-    def __call__(self, points_object: np.ndarray) -> np.ndarray:
-        if len(points_object) == 0:
-            return np.zeros(0, dtype=np.int16)
-        _, idx = self.tree.query(points_object)
-        return self.labels[idx]
-
-
 def _reach_reasons(at_grasp, at_pre, at_lift) -> dict[str, str]:
     return {"grasp": at_grasp.reason or "ok",
             "pregrasp": (at_pre.reason or "ok") if at_pre is not None else "not tried",
@@ -158,21 +139,15 @@ class LiftTest:
             raise NafBenchError(f"scene {scene.name!r} has no object {target!r}; objects: {names}") from None
         self.target = target
         self.target_parts = tuple(target_parts)
-        unknown = [p for p in self.target_parts if p not in PART_NAMES]
-        if unknown or not self.target_parts:
-            raise NafBenchError(f"target parts {list(target_parts)} must be non-empty names from: {', '.join(PART_NAMES)}")
-        self.target_part_ids = {PART_NAMES.index(p) for p in self.target_parts}
+        self.target_part_ids = measure.part_ids(self.target_parts, "target parts")
         self.world = build_world(scene, cfg.world, cfg.camera, robot=robot_attacher(self.robot_cfg))
         self.index = RobotIndex.from_model(self.world.model)
         self.ik = ArmIK(self.world.model, self.robot_cfg)
         m = self.world.model
-        body_names = [m.body(b).name for b in range(m.nbody)]
-        self._hand_geom = np.array([body_names[m.geom_bodyid[g]].startswith(PREFIX) for g in range(m.ngeom)])
-        self._table_geoms = {m.geom("table").id}
-        self._object_of_geom = self.world.geom_object_id
+        self._sensor = measure.ContactSensor(self.world)
         self._free_objects = [p.model.name for p in scene.objects if not p.fixed]
         self._body_of_object = {p.model.name: m.body(p.model.name).id for p in scene.objects}
-        self._parts = _PartLookup(scene.objects[self.target_index - 1].model)
+        self._parts = measure.PartLookup(scene.objects[self.target_index - 1].model)
         self._initial_qpos = self.world.data.qpos.copy()
 
     # -- helpers -----------------------------------------------------------------
@@ -184,37 +159,6 @@ class LiftTest:
         self.index.set_joints(d, arm_qpos=arm_qpos, hand_qpos=hand_qpos)
         self.index.set_targets(d, arm_qpos=arm_qpos, hand_qpos=hand_qpos)
         mujoco.mj_forward(self.world.model, d)
-
-    def _contacts(self):
-        """Hand-object contacts as (object id, world point, normal force) and whether each object touches the table."""
-        m, d = self.world.model, self.world.data
-        hand_hits = []
-        on_table = set()
-        force = np.zeros(6)
-        for i in range(d.ncon):
-            c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            o1, o2 = int(self._object_of_geom[g1]), int(self._object_of_geom[g2])
-            if g1 in self._table_geoms and o2 > 0:
-                on_table.add(o2)
-            elif g2 in self._table_geoms and o1 > 0:
-                on_table.add(o1)
-            elif self._hand_geom[g1] and o2 > 0 or self._hand_geom[g2] and o1 > 0:
-                mujoco.mj_contactForce(m, d, i, force)
-                hand_hits.append((o2 if self._hand_geom[g1] else o1, c.pos.copy(), float(abs(force[0]))))
-        return hand_hits, on_table
-
-    def _max_penetration(self) -> tuple[float, str]:
-        m, d = self.world.model, self.world.data
-        deepest, what = 0.0, ""
-        for i in range(d.ncon):
-            c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            if self._hand_geom[g1] != self._hand_geom[g2] and -c.dist > deepest:
-                other = g2 if self._hand_geom[g1] else g1
-                if self._object_of_geom[other] >= 0:
-                    deepest, what = float(-c.dist), m.geom(other).name
-        return deepest, what
 
     def _object_pos(self, name: str) -> np.ndarray:
         return self.world.data.xpos[self._body_of_object[name]].copy()
@@ -269,7 +213,7 @@ class LiftTest:
 
         # penetration pre-check at the grasp pose (arm placed kinematically, no dynamics)
         self._reset(at_grasp.arm_qpos, grasp.joints)
-        depth, geom = self._max_penetration()
+        depth, geom = self._sensor.deepest_penetration()
         measures["penetration_m"] = depth
         measures["penetration_geom"] = geom
         if depth > lc.penetration_limit_m:
@@ -299,29 +243,19 @@ class LiftTest:
 
         def sampler() -> None:
             d = self.world.data
-            hits, _ = self._contacts()
-            for obj, pos, _ in hits:
-                touched.add(obj)
+            contacts = self._sensor.contacts()
+            touched.update(contacts.in_hand)
+            points, forces = contacts.of_object(self.target_index)
+            parts = self._parts.of_world_points(d, target_body, points)
             if phase["name"] in ("squeeze", "hold"):
-                pts = [p for o, p, _ in hits if o == self.target_index]
-                if pts:
-                    r = d.xmat[target_body].reshape(3, 3)
-                    local = (np.array(pts) - d.xpos[target_body]) @ r
-                    np.add.at(part_counts, self._parts(local), 1)
+                np.add.at(part_counts, parts, 1)
             peak_rise["value"] = max(peak_rise["value"], float(d.xpos[target_body][2] - rest[self.target][2]))
             if phase["name"] == "hold":
-                r_palm = d.xmat[palm].reshape(3, 3)
-                hold_rel.append((d.xpos[target_body] - d.xpos[palm]) @ r_palm)
+                hold_rel.append(measure.in_body_frame(d, palm, d.xpos[target_body]))
             if recording is not None:
                 poses = {name: (d.xpos[self._body_of_object[name]], d.xquat[self._body_of_object[name]]) for name in self._free_objects}
                 poses["palm"] = (d.xpos[palm], d.xquat[palm])
-                tgt = [(p, f) for o, p, f in hits if o == self.target_index]
-                local_parts = []
-                if tgt:
-                    r = d.xmat[target_body].reshape(3, 3)
-                    local_parts = [PART_NAMES[i] for i in self._parts((np.array([p for p, _ in tgt]) - d.xpos[target_body]) @ r)]
-                recording.sample(d.time, d.qpos[joint_adr], poses, np.array([p for p, _ in tgt]).reshape(-1, 3), local_parts,
-                                 np.array([f for _, f in tgt]))
+                recording.sample(d.time, d.qpos[joint_adr], poses, points, [PART_NAMES[i] for i in parts], forces)
 
         try:
             self._run(lc.approach_time_s, at_pre.arm_qpos, at_grasp.arm_qpos, q_pre_hand, q_pre_hand, sampler)
@@ -343,23 +277,21 @@ class LiftTest:
 
     def _judge(self, rest, touched, part_counts, hold_rel, peak_rise, measures, timings, t_start) -> LiftResult:
         lc = self.lift_cfg
-        hits, on_table = self._contacts()
-        in_hand = {o for o, _, _ in hits}
+        contacts = self._sensor.contacts()
+        in_hand, on_table = contacts.in_hand, contacts.on_table
         rises = {name: float(self._object_pos(name)[2] - rest[name][2]) for name in self._free_objects}
         drift = float(np.max(np.linalg.norm(np.array(hold_rel) - hold_rel[0], axis=1))) if hold_rel else float("inf")
         target_rise = rises[self.target]
         lifted = (target_rise >= lc.success_height_m and self.target_index in in_hand
                   and self.target_index not in on_table and drift < lc.max_drift_m)
-        total = int(part_counts.sum())
-        on_target_part = int(sum(part_counts[i] for i in self.target_part_ids))
-        semantic = total > 0 and on_target_part > total / 2
+        on_target_part, total, semantic = measure.majority_on_parts(part_counts, self.target_part_ids)
         measures.update({
             "height_gain_m": target_rise,
             "peak_height_gain_m": peak_rise,
             "hold_drift_m": drift,
             "target_in_hand": self.target_index in in_hand,
             "target_on_table": self.target_index in on_table,
-            "contacts_by_part": {PART_NAMES[i]: int(c) for i, c in enumerate(part_counts) if c},
+            "contacts_by_part": measure.counts_by_part(part_counts),
             "contacts_on_target_parts": on_target_part,
             "contacts_total": total,
             "touched_objects": sorted(self.scene.objects[o - 1].model.name for o in touched),

@@ -10,10 +10,10 @@ same per-point features. Built in:
 - ``dff``: a distilled feature field (multi-view averaged features, IDW).
 
 A new method is a :class:`Method` (or a subclass overriding any step)
-registered with :func:`register_method`, from any module::
+registered under its own name, from any module::
 
-    from naf_bench.methods import Method, register_method
-    register_method(Method("mine", "my field", field="my_field_kind"))
+    from naf_bench.methods import METHODS, Method
+    METHODS.register(Method("mine", "my field", field="my_field_kind"))
 
 then ``naf-bench run --plugin my_module --method mine``.
 """
@@ -60,11 +60,6 @@ class Method:
 METHODS: Registry[Method] = Registry("method")
 
 
-def register_method(method: Method) -> Method:
-    """Add a method to :data:`METHODS` (duplicate names raise)."""
-    return METHODS.add(method.name, method)
-
-
-register_method(Method("naf", "Neural Attention Field: attention decoder pre-trained self-supervised (the paper's method)", field="naf"))
-register_method(Method("sparsedff", "SparseDFF: pruned per-view features refined by a cross-view MLP, IDW field (baseline)", field="sparsedff"))
-register_method(Method("dff", "DFF: multi-view averaged features, inverse-distance-weighted field (baseline)", field="dff"))
+METHODS.register(Method("naf", "Neural Attention Field: attention decoder pre-trained self-supervised (the paper's method)", field="naf"))
+METHODS.register(Method("sparsedff", "SparseDFF: pruned per-view features refined by a cross-view MLP, IDW field (baseline)", field="sparsedff"))
+METHODS.register(Method("dff", "DFF: multi-view averaged features, inverse-distance-weighted field (baseline)", field="dff"))

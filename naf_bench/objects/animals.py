@@ -40,7 +40,33 @@ def _legs(front_x, back_x, half_width, hip_z, top_r, bottom_r, label="leg"):
     return solids
 
 
-@category("monkey", kind="animal", instances=4)
+def _trunk(v: Variation, radii, leg_height, centre_above_legs: float) -> tuple[float, float, float, float]:
+    """Drawn trunk semi-axes rx, ry, rz (m) and its centre's height: a drawn leg height plus ``centre_above_legs`` x rz."""
+    rx, ry, rz = (v(f"trunk_r{axis}", nominal) for axis, nominal in zip("xyz", radii))
+    return rx, ry, rz, v("leg_height", *leg_height) + rz * centre_above_legs
+
+
+def _neck_top(v: Variation, base: np.ndarray, length, tilt_deg) -> np.ndarray:
+    """The top of a straight neck of drawn length rising from ``base`` towards +x at a drawn tilt above horizontal."""
+    neck_len = v("neck_len", *length)
+    tilt = np.radians(v("neck_tilt_deg", *tilt_deg))
+    return base + neck_len * np.array([np.cos(tilt), 0.0, np.sin(tilt)])
+
+
+def _side_cone(label: str, anchor: np.ndarray, side: float, start, end, start_radius: float, end_radius: float) -> RoundCone:
+    """A round cone (an ear, a horn) on the left (``side`` +1) or right (-1), its ends given as offsets (m) from
+    ``anchor`` on the left."""
+    mirror = np.array([1.0, side, 1.0])
+    return RoundCone(label, start=tuple(anchor + np.asarray(start) * mirror), end=tuple(anchor + np.asarray(end) * mirror),
+                     start_radius=start_radius, end_radius=end_radius)
+
+
+def _animal(name: str, v: Variation, solids: list, colours: dict, mass_kg, scale) -> Blueprint:
+    """The blueprint with a drawn mass (kg) and overall scale; ``mass_kg`` and ``scale`` are (nominal, rel)."""
+    return Blueprint(name, tuple(solids), mass_kg=v("mass_kg", *mass_kg), colours=colours, params=v.params, scale=v("scale", *scale))
+
+
+@category(kind="animal", instances=4)
 def monkey(v: Variation) -> Blueprint:
     """A sitting toy monkey (about 21 cm tall): head, face, ears, torso with a back, two arms, legs, tail."""
     trunk_rx, trunk_ry, trunk_rz = v("torso_rx", 0.045), v("torso_ry", 0.05), v("torso_rz", 0.062)
@@ -74,20 +100,15 @@ def monkey(v: Variation) -> Blueprint:
                              (-trunk_rx - 0.045, 0.06, tail_r + 0.002), (-trunk_rx - 0.025, 0.095, tail_r + 0.004)],
                     [tail_r * 1.2, tail_r, tail_r, tail_r * 0.9])
     brown, tan = (0.45, 0.28, 0.14, 1.0), (0.88, 0.72, 0.55, 1.0)
-    return Blueprint("monkey", tuple(solids), mass_kg=v("mass_kg", 0.18, 0.15),
-                     colours=_colours(brown, face=tan, belly=tan, ear=tan), params=v.params, scale=v("scale", 1.0, 0.06))
+    return _animal("monkey", v, solids, _colours(brown, face=tan, belly=tan, ear=tan), mass_kg=(0.18, 0.15), scale=(1.0, 0.06))
 
 
-@category("horse", kind="animal", instances=3)
+@category(kind="animal", instances=3)
 def horse(v: Variation) -> Blueprint:
     """A standing toy horse (about 27 cm long, 24 cm tall): trunk with a back, neck, head, ears, four legs, tail."""
-    rx, ry, rz = v("trunk_rx", 0.085), v("trunk_ry", 0.04), v("trunk_rz", 0.045)
-    leg_h = v("leg_height", 0.11, 0.08)
-    trunk_z = leg_h + rz * 0.5
-    neck_len = v("neck_len", 0.075, 0.1)
-    neck_tilt = np.radians(v("neck_tilt_deg", 50.0, 0.08))
+    rx, ry, rz, trunk_z = _trunk(v, (0.085, 0.04, 0.045), leg_height=(0.11, 0.08), centre_above_legs=0.5)
     neck_base = np.array([rx * 0.75, 0.0, trunk_z + rz * 0.35])
-    neck_top = neck_base + neck_len * np.array([np.cos(neck_tilt), 0.0, np.sin(neck_tilt)])
+    neck_top = _neck_top(v, neck_base, length=(0.075, 0.1), tilt_deg=(50.0, 0.08))
     head_len = v("head_len", 0.055, 0.1)
     head_end = neck_top + head_len * np.array([0.8, 0.0, -0.6])
     solids = [
@@ -95,28 +116,22 @@ def horse(v: Variation) -> Blueprint:
         RoundCone("neck", start=tuple(neck_base), end=tuple(neck_top), start_radius=ry * 0.75, end_radius=ry * 0.5),
         RoundCone("head", start=tuple(neck_top + [0.005, 0, 0.005]), end=tuple(head_end), start_radius=ry * 0.55, end_radius=ry * 0.36),
     ]
-    for side in (1.0, -1.0):
-        solids.append(RoundCone("ear", start=tuple(neck_top + [-0.005, side * 0.012, ry * 0.45]),
-                                end=tuple(neck_top + [-0.012, side * 0.016, ry * 0.45 + 0.022]), start_radius=0.006, end_radius=0.002))
+    solids += [_side_cone("ear", neck_top, side, (-0.005, 0.012, ry * 0.45), (-0.012, 0.016, ry * 0.45 + 0.022), 0.006, 0.002)
+               for side in (1.0, -1.0)]
     solids += _legs(rx * 0.68, -rx * 0.68, ry * 0.55, trunk_z, v("leg_r", 0.014, 0.1), 0.01)
     solids += chain("tail", [(-rx * 0.95, 0.0, trunk_z + rz * 0.3), (-rx - 0.025, 0.0, trunk_z - 0.02), (-rx - 0.035, 0.0, trunk_z - 0.075)],
                     [0.009, 0.008, 0.005])
     chestnut, dark = (0.55, 0.30, 0.16, 1.0), (0.18, 0.12, 0.08, 1.0)
-    return Blueprint("horse", tuple(solids), mass_kg=v("mass_kg", 0.22, 0.15), colours=_colours(chestnut, tail=dark, ear=dark),
-                     params=v.params, scale=v("scale", 0.92, 0.05))
+    return _animal("horse", v, solids, _colours(chestnut, tail=dark, ear=dark), mass_kg=(0.22, 0.15), scale=(0.92, 0.05))
 
 
-@category("giraffe", kind="animal", instances=3)
+@category(kind="animal", instances=3)
 def giraffe(v: Variation) -> Blueprint:
     """A standing toy giraffe (about 30 cm tall): long legs, a long neck, head with horns (ossicones) and ears, tail."""
-    rx, ry, rz = v("trunk_rx", 0.06), v("trunk_ry", 0.032), v("trunk_rz", 0.038)
-    leg_h = v("leg_height", 0.12, 0.08)
-    trunk_z = leg_h + rz * 0.4
+    rx, ry, rz, trunk_z = _trunk(v, (0.06, 0.032, 0.038), leg_height=(0.12, 0.08), centre_above_legs=0.4)
     pitch = np.radians(-v("trunk_pitch_deg", 10.0, 0.2))  # the withers stand higher than the rump
-    neck_len = v("neck_len", 0.155, 0.08)
-    neck_tilt = np.radians(v("neck_tilt_deg", 68.0, 0.06))
     neck_base = np.array([rx * 0.7, 0.0, trunk_z + rz * 0.5])
-    neck_top = neck_base + neck_len * np.array([np.cos(neck_tilt), 0.0, np.sin(neck_tilt)])
+    neck_top = _neck_top(v, neck_base, length=(0.155, 0.08), tilt_deg=(68.0, 0.06))
     head_end = neck_top + np.array([0.04, 0.0, -0.015])
     solids = [
         Ellipsoid("belly", QUADRUPED_BACK, centre=(0.0, 0.0, trunk_z), radii=(rx, ry, rz), rotation=tuple(map(tuple, rotation_xyz(pitch_rad=pitch)))),
@@ -124,10 +139,8 @@ def giraffe(v: Variation) -> Blueprint:
         RoundCone("head", start=tuple(neck_top + [0.004, 0, 0.003]), end=tuple(head_end), start_radius=0.014, end_radius=0.009),
     ]
     for side in (1.0, -1.0):
-        solids.append(RoundCone("horn", start=tuple(neck_top + [-0.004, side * 0.007, 0.01]),
-                                end=tuple(neck_top + [-0.006, side * 0.008, 0.03]), start_radius=0.004, end_radius=0.004))
-        solids.append(RoundCone("ear", start=tuple(neck_top + [-0.006, side * 0.012, 0.006]),
-                                end=tuple(neck_top + [-0.01, side * 0.03, 0.012]), start_radius=0.004, end_radius=0.0025))
+        solids += [_side_cone("horn", neck_top, side, (-0.004, 0.007, 0.01), (-0.006, 0.008, 0.03), 0.004, 0.004),
+                   _side_cone("ear", neck_top, side, (-0.006, 0.012, 0.006), (-0.01, 0.03, 0.012), 0.004, 0.0025)]
     front_hip = trunk_z + 0.005
     back_hip = trunk_z - 0.005
     leg_r = v("leg_r", 0.011, 0.1)
@@ -137,16 +150,13 @@ def giraffe(v: Variation) -> Blueprint:
     solids += chain("tail", [(-rx * 0.95, 0.0, trunk_z + 0.01), (-rx - 0.015, 0.0, trunk_z - 0.03), (-rx - 0.02, 0.0, trunk_z - 0.07)],
                     [0.005, 0.004, 0.004])
     yellow, brown = (0.92, 0.72, 0.30, 1.0), (0.50, 0.32, 0.14, 1.0)
-    return Blueprint("giraffe", tuple(solids), mass_kg=v("mass_kg", 0.15, 0.15),
-                     colours=_colours(yellow, horn=brown, tail=brown, ear=brown), params=v.params, scale=v("scale", 0.86, 0.05))
+    return _animal("giraffe", v, solids, _colours(yellow, horn=brown, tail=brown, ear=brown), mass_kg=(0.15, 0.15), scale=(0.86, 0.05))
 
 
-@category("rhino", kind="animal", instances=3)
+@category(kind="animal", instances=3)
 def rhino(v: Variation) -> Blueprint:
     """A stocky toy rhino (about 27 cm long, 14 cm tall): heavy trunk, short thick legs, low head with two horns, ears, tail."""
-    rx, ry, rz = v("trunk_rx", 0.09), v("trunk_ry", 0.055), v("trunk_rz", 0.052)
-    leg_h = v("leg_height", 0.05, 0.1)
-    trunk_z = leg_h + rz * 0.55
+    rx, ry, rz, trunk_z = _trunk(v, (0.09, 0.055, 0.052), leg_height=(0.05, 0.1), centre_above_legs=0.55)
     head_len = v("head_len", 0.07, 0.1)
     head_start = np.array([rx * 0.8, 0.0, trunk_z + 0.005])
     head_end = head_start + head_len * np.array([0.85, 0.0, -0.5])
@@ -158,26 +168,20 @@ def rhino(v: Variation) -> Blueprint:
         RoundCone("horn", start=tuple(head_end + [-0.004, 0, 0.014]), end=tuple(head_end + [0.008, 0, 0.014 + horn_len]), start_radius=0.013, end_radius=0.003),
         RoundCone("horn", start=tuple(head_end + [-0.03, 0, 0.026]), end=tuple(head_end + [-0.028, 0, 0.026 + horn_len * 0.45]), start_radius=0.01, end_radius=0.003),
     ]
-    for side in (1.0, -1.0):
-        solids.append(RoundCone("ear", start=tuple(head_start + [-0.005, side * 0.022, rz * 0.6]),
-                                end=tuple(head_start + [-0.012, side * 0.03, rz * 0.6 + 0.02]), start_radius=0.008, end_radius=0.004))
+    solids += [_side_cone("ear", head_start, side, (-0.005, 0.022, rz * 0.6), (-0.012, 0.03, rz * 0.6 + 0.02), 0.008, 0.004)
+               for side in (1.0, -1.0)]
     solids += _legs(rx * 0.6, -rx * 0.6, ry * 0.6, trunk_z, v("leg_r", 0.022, 0.1), 0.02)
     solids += chain("tail", [(-rx * 0.95, 0.0, trunk_z + 0.01), (-rx - 0.012, 0.0, trunk_z - 0.03)], [0.006, 0.004])
     grey, ivory = (0.52, 0.52, 0.55, 1.0), (0.85, 0.82, 0.72, 1.0)
-    return Blueprint("rhino", tuple(solids), mass_kg=v("mass_kg", 0.25, 0.12), colours=_colours(grey, horn=ivory),
-                     params=v.params, scale=v("scale", 0.95, 0.05))
+    return _animal("rhino", v, solids, _colours(grey, horn=ivory), mass_kg=(0.25, 0.12), scale=(0.95, 0.05))
 
 
-@category("dinosaur", kind="animal", instances=3)
+@category(kind="animal", instances=3)
 def dinosaur(v: Variation) -> Blueprint:
     """A toy sauropod dinosaur (about 30 cm long): trunk with a back, long neck, small head, long tail, four pillar legs."""
-    rx, ry, rz = v("trunk_rx", 0.07), v("trunk_ry", 0.042), v("trunk_rz", 0.045)
-    leg_h = v("leg_height", 0.075, 0.1)
-    trunk_z = leg_h + rz * 0.5
-    neck_len = v("neck_len", 0.09, 0.1)
-    neck_tilt = np.radians(v("neck_tilt_deg", 50.0, 0.1))
+    rx, ry, rz, trunk_z = _trunk(v, (0.07, 0.042, 0.045), leg_height=(0.075, 0.1), centre_above_legs=0.5)
     neck_base = np.array([rx * 0.7, 0.0, trunk_z + rz * 0.2])
-    neck_top = neck_base + neck_len * np.array([np.cos(neck_tilt), 0.0, np.sin(neck_tilt)])
+    neck_top = _neck_top(v, neck_base, length=(0.09, 0.1), tilt_deg=(50.0, 0.1))
     tail_len = v("tail_len", 0.085, 0.1)
     solids = [
         Ellipsoid("belly", QUADRUPED_BACK, centre=(0.0, 0.0, trunk_z), radii=(rx, ry, rz)),
@@ -189,5 +193,4 @@ def dinosaur(v: Variation) -> Blueprint:
             (-rx - tail_len, 0.015, 0.02)]
     solids += chain("tail", tail, [ry * 0.6, 0.012, 0.004])
     green, pale = (0.35, 0.55, 0.30, 1.0), (0.70, 0.80, 0.55, 1.0)
-    return Blueprint("dinosaur", tuple(solids), mass_kg=v("mass_kg", 0.2, 0.15), colours=_colours(green, belly=pale),
-                     params=v.params, scale=v("scale", 0.88, 0.05))
+    return _animal("dinosaur", v, solids, _colours(green, belly=pale), mass_kg=(0.2, 0.15), scale=(0.88, 0.05))

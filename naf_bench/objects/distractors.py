@@ -16,7 +16,7 @@ def _paint(v: Variation, rgb) -> dict:
     return {"body": (min(rgb[0] * shade, 1.0), min(rgb[1] * shade, 1.0), min(rgb[2] * shade, 1.0), 1.0)}
 
 
-@category("box", kind="distractor", instances=2)
+@category(kind="distractor", instances=2)
 def box(v: Variation) -> Blueprint:
     """A small cardboard box (about 11 x 7.5 x 5.5 cm)."""
     ext = (v("x", 0.11), v("y", 0.075), v("z", 0.055))
@@ -24,7 +24,7 @@ def box(v: Variation) -> Blueprint:
                      mass_kg=v("mass_kg", 0.12, 0.2), colours=_paint(v, (0.75, 0.58, 0.38)), params=v.params)
 
 
-@category("can", kind="distractor", instances=2)
+@category(kind="distractor", instances=2)
 def can(v: Variation) -> Blueprint:
     """A drink can (6.6 cm across, 12 cm tall)."""
     r, h = v("radius", 0.033, 0.06), v("height", 0.12, 0.08)
@@ -32,7 +32,7 @@ def can(v: Variation) -> Blueprint:
                      mass_kg=v("mass_kg", 0.2, 0.2), colours=_paint(v, (0.80, 0.12, 0.12)), params=v.params)
 
 
-@category("bottle", kind="distractor", instances=2)
+@category(kind="distractor", instances=2)
 def bottle(v: Variation) -> Blueprint:
     """A plastic bottle (about 7 cm across, 21 cm tall) with shoulder, neck and cap."""
     r, h = v("radius", 0.034, 0.08), v("body_height", 0.13, 0.08)
@@ -45,7 +45,7 @@ def bottle(v: Variation) -> Blueprint:
     return Blueprint("bottle", solids, mass_kg=v("mass_kg", 0.15, 0.2), colours=_paint(v, (0.30, 0.65, 0.85)), params=v.params)
 
 
-@category("mug", kind="distractor", instances=2)
+@category(kind="distractor", instances=2)
 def mug(v: Variation) -> Blueprint:
     """A mug (8 cm across, 9.5 cm tall) with a hollow inside and a handle."""
     r, h = v("radius", 0.04, 0.06), v("height", 0.095, 0.06)
@@ -57,7 +57,7 @@ def mug(v: Variation) -> Blueprint:
                      mass_kg=v("mass_kg", 0.3, 0.1), colours=_paint(v, (0.92, 0.90, 0.85)), params=v.params)
 
 
-@category("ball", kind="distractor", instances=2)
+@category(kind="distractor", instances=2)
 def ball(v: Variation) -> Blueprint:
     """A toy ball (about 7 cm across)."""
     r = v("radius", 0.034, 0.12)
@@ -65,7 +65,7 @@ def ball(v: Variation) -> Blueprint:
                      mass_kg=v("mass_kg", 0.06, 0.2), colours=_paint(v, (0.95, 0.80, 0.15)), params=v.params)
 
 
-@category("block", kind="distractor", instances=2)
+@category(kind="distractor", instances=2)
 def block(v: Variation) -> Blueprint:
     """A wooden toy block (a 5 cm cube with rounded edges)."""
     e = v("edge", 0.05, 0.12)
@@ -73,7 +73,7 @@ def block(v: Variation) -> Blueprint:
                      mass_kg=v("mass_kg", 0.07, 0.2), colours=_paint(v, (0.25, 0.55, 0.30)), params=v.params)
 
 
-@category("cone", kind="distractor", instances=2)
+@category(kind="distractor", instances=2)
 def cone(v: Variation) -> Blueprint:
     """A toy traffic cone (12 cm tall) on a square foot."""
     h = v("height", 0.12, 0.1)

@@ -66,9 +66,9 @@ def render_object(model: ObjectModel, width: int = 320, height: int = 260, azimu
 
 def gallery_png(models: list[ObjectModel], columns: int = 5, title: str = "") -> bytes:
     """PNG bytes: each object from two sides, parts in vocabulary colours, with a legend of the parts."""
-    from naf_bench.viz import _figure, figure_png_bytes
+    from naf_bench.viz import figure_png_bytes, pyplot
 
-    plt = _figure()
+    plt = pyplot()
     rows = int(np.ceil(len(models) / columns))
     fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 1.75 * rows + 0.9), dpi=100, squeeze=False)
     used: list[str] = []

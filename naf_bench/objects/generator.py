@@ -52,12 +52,16 @@ class Category:
 CATEGORIES: Registry[Category] = Registry("object category")
 
 
-def category(name: str, kind: str, instances: int):
-    """Decorator registering a generator ``build(v: Variation) -> Blueprint`` as a category."""
+def category(*, kind: str, instances: int):
+    """Decorator registering a generator ``build(v: Variation) -> Blueprint`` as the category named ``build.__name__``.
+
+    ``@category(kind="animal", instances=4)`` on ``def monkey(v)`` registers "monkey".
+    """
 
     def decorate(build: Callable[[Variation], Blueprint]) -> Callable[[Variation], Blueprint]:
+        name = build.__name__
         doc = (build.__doc__ or name).strip().splitlines()[0]
-        CATEGORIES.add(name, Category(name, kind, instances, build, doc))
+        CATEGORIES.register(Category(name, kind, instances, build, doc))
         return build
 
     return decorate

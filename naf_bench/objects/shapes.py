@@ -58,6 +58,12 @@ def _frame_from_axis(axis: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z], axis=1)
 
 
+def _placed(local: np.ndarray, rotation, centre) -> np.ndarray:
+    """Points given in a solid's own frame, rotated by ``rotation`` (identity when None) and moved to ``centre``."""
+    rot = np.eye(3) if rotation is None else np.asarray(rotation)
+    return local @ rot.T + np.asarray(centre)
+
+
 def rotation_xyz(roll_rad: float = 0.0, pitch_rad: float = 0.0, yaw_rad: float = 0.0) -> np.ndarray:
     """Rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll)."""
     cr, sr = np.cos(roll_rad), np.sin(roll_rad)
@@ -79,17 +85,21 @@ class Ellipsoid(Solid):
 
     def points(self) -> np.ndarray:
         unit = _sphere_points(max(self.radii)) / max(self.radii)
-        local = unit * np.asarray(self.radii)
-        rot = np.eye(3) if self.rotation is None else np.asarray(self.rotation)
-        return local @ rot.T + np.asarray(self.centre)
+        return _placed(unit * np.asarray(self.radii), self.rotation, self.centre)
 
 
 @dataclass(frozen=True)
-class RoundCone(Solid):
-    """The hull of two spheres: a capsule when the radii agree, a horn when one is small (m)."""
+class Segment(Solid):
+    """A solid along the segment from ``start`` to ``end`` (m)."""
 
     start: tuple[float, float, float] = (0.0, 0.0, 0.0)
     end: tuple[float, float, float] = (0.0, 0.0, 0.01)
+
+
+@dataclass(frozen=True)
+class RoundCone(Segment):
+    """The hull of two spheres: a capsule when the radii agree, a horn when one is small (m)."""
+
     start_radius: float = 0.01
     end_radius: float = 0.01
 
@@ -124,16 +134,13 @@ class RoundBox(Solid):
             local = np.concatenate([_sphere_points(self.rounding) + c for c in corners])
         else:
             local = corners
-        rot = np.eye(3) if self.rotation is None else np.asarray(self.rotation)
-        return local @ rot.T + np.asarray(self.centre)
+        return _placed(local, self.rotation, self.centre)
 
 
 @dataclass(frozen=True)
-class Cylinder(Solid):
+class Cylinder(Segment):
     """A flat-ended cylinder from ``start`` to ``end`` (m); ``segments`` sides (fewer sides roll less)."""
 
-    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    end: tuple[float, float, float] = (0.0, 0.0, 0.01)
     radius: float = 0.01
     segments: int = 32
 

@@ -1,4 +1,5 @@
-"""Pictures of the robot: the UR10e + Shadow Hand at the table, and the hand's 500 query points.
+"""Pictures of the robot: a free camera's view of a world with it, the UR10e + Shadow Hand at the table,
+and the hand's 500 query points.
 
 ``naf-bench robot-figures`` writes both to ``results/figures/``.
 """
@@ -14,13 +15,44 @@ from naf_bench.config import BenchConfig
 from naf_bench.hand.constants import FINGER_LINKS
 from naf_bench.io import atomic_write_bytes, ensure_writable_dir
 from naf_bench.robot.arm_ik import ArmIK
-from naf_bench.robot.model import RobotIndex, render_free_camera, robot_attacher
+from naf_bench.robot.model import ROBOT_GEOM_GROUP, RobotIndex, robot_attacher
 from naf_bench.scene.tasks import PrimitivesTask
 from naf_bench.scene.world import build_world
-from naf_bench.viz import _figure, figure_png_bytes
+from naf_bench.viz import figure_png_bytes, pyplot
 
 PALM_DOWN_FINGERS_X = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 """Palm rotation with the palm facing down (-z) and the fingers along +x."""
+
+
+def free_camera(lookat=(-0.25, 0.0, 0.15), distance_m: float = 2.4, azimuth_deg: float = -125.0,
+                elevation_deg: float = -22.0) -> mujoco.MjvCamera:
+    """A free camera looking at ``lookat`` (world frame, m) from ``distance_m``; the defaults show the whole robot."""
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.lookat[:] = lookat
+    camera.distance = distance_m
+    camera.azimuth = azimuth_deg
+    camera.elevation = elevation_deg
+    return camera
+
+
+def robot_view_option() -> mujoco.MjvOption:
+    """Geom groups of a picture: table, objects and the robot's visual geoms (group 5); collision geoms hidden."""
+    option = mujoco.MjvOption()
+    option.geomgroup[:] = 0
+    for group in (0, 1, 2, ROBOT_GEOM_GROUP):
+        option.geomgroup[group] = 1
+    return option
+
+
+def render_free_camera(model: mujoco.MjModel, data: mujoco.MjData, width_px: int = 960, height_px: int = 720,
+                       **view) -> np.ndarray:
+    """RGB image (H, W, 3) of a compiled world from :func:`free_camera` (``view``: its arguments)."""
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width_px)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, height_px)
+    with mujoco.Renderer(model, height_px, width_px) as renderer:
+        renderer.update_scene(data, camera=free_camera(**view), scene_option=robot_view_option())
+        return renderer.render().copy()
 
 
 def robot_figure_png(cfg: BenchConfig) -> bytes:
@@ -40,7 +72,7 @@ def robot_figure_png(cfg: BenchConfig) -> bytes:
         ("oblique, from +x +y", dict(lookat=(-0.3, 0.0, 0.25), distance_m=2.6, azimuth_deg=-120.0, elevation_deg=-20.0)),
         ("side, from -y (base at left)", dict(lookat=(-0.3, 0.0, 0.25), distance_m=2.4, azimuth_deg=90.0, elevation_deg=-8.0)),
     ]
-    plt = _figure()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.2), dpi=100)
     for ax, (title, view) in zip(axes, views):
         ax.imshow(render_free_camera(world.model, world.data, width_px=800, height_px=620, **view))
@@ -66,7 +98,7 @@ def query_points_figure_png(cfg: BenchConfig) -> bytes:
     points = hand.query_points(state)[0].numpy()
     link = hand.query_link.numpy()
     names = hand.geometry.link_names
-    plt = _figure()
+    plt = pyplot()
     # one hue a finger, darker towards the tip; the palm grey
     hues = {"ff": "Reds", "mf": "Oranges", "rf": "Greens", "lf": "Blues", "th": "Purples"}
     colour = {0: (0.45, 0.45, 0.45, 1.0)}

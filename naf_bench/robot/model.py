@@ -262,18 +262,18 @@ class RobotIndex:
     def set_joints(self, data: mujoco.MjData, arm_qpos=None, hand_qpos=None) -> None:
         """Write arm (6) and/or hand (22) joint positions into ``data.qpos`` and zero their velocities."""
         if arm_qpos is not None:
-            data.qpos[self.arm_qpos_adr] = _vector(arm_qpos, len(ARM_JOINTS), "arm joint vector")
+            data.qpos[self.arm_qpos_adr] = joint_vector(arm_qpos, len(ARM_JOINTS), "arm joint vector")
             data.qvel[self.arm_dof_adr] = 0.0
         if hand_qpos is not None:
-            data.qpos[self.hand_qpos_adr] = _vector(hand_qpos, len(HAND_JOINTS), "hand joint vector")
+            data.qpos[self.hand_qpos_adr] = joint_vector(hand_qpos, len(HAND_JOINTS), "hand joint vector")
             data.qvel[self.hand_dof_adr] = 0.0
 
     def set_targets(self, data: mujoco.MjData, arm_qpos=None, hand_qpos=None) -> None:
         """Set the position targets: arm actuators to ``arm_qpos`` (6), finger actuators from 22 hand joints."""
         if arm_qpos is not None:
-            data.ctrl[self.arm_actuator_ids] = _vector(arm_qpos, len(ARM_JOINTS), "arm joint vector")
+            data.ctrl[self.arm_actuator_ids] = joint_vector(arm_qpos, len(ARM_JOINTS), "arm joint vector")
         if hand_qpos is not None:
-            data.ctrl[self.hand_actuator_ids] = hand_ctrl_from_joints(_vector(hand_qpos, len(HAND_JOINTS), "hand joint vector"))
+            data.ctrl[self.hand_actuator_ids] = hand_ctrl_from_joints(joint_vector(hand_qpos, len(HAND_JOINTS), "hand joint vector"))
 
     def arm_qpos(self, data: mujoco.MjData) -> np.ndarray:
         return data.qpos[self.arm_qpos_adr].copy()
@@ -286,39 +286,10 @@ class RobotIndex:
         return data.xpos[self.hand_root_body_id].copy(), data.xmat[self.hand_root_body_id].reshape(3, 3).copy()
 
 
-def _vector(values, n: int, what: str) -> np.ndarray:
+def joint_vector(values, n: int, what: str) -> np.ndarray:
+    """``values`` as a float64 vector of ``n`` joint angles (rad); raises naming ``what`` unless ``n`` finite numbers."""
     v = np.asarray(values, dtype=np.float64)
     if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise NafBenchError(f"{what} must be {n} finite numbers, got shape {v.shape}")
+        raise NafBenchError(f"{what} must be {n} finite joint angles (rad), got shape {v.shape}")
     return v
 
-
-# -- pictures ----------------------------------------------------------------------
-
-
-def render_free_camera(
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    lookat=(-0.25, 0.0, 0.15),
-    distance_m: float = 2.4,
-    azimuth_deg: float = -125.0,
-    elevation_deg: float = -22.0,
-    width_px: int = 960,
-    height_px: int = 720,
-) -> np.ndarray:
-    """RGB image (H, W, 3) of a compiled world from a free camera, robot geoms (group 5) shown, collision geoms hidden."""
-    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width_px)
-    model.vis.global_.offheight = max(model.vis.global_.offheight, height_px)
-    camera = mujoco.MjvCamera()
-    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-    camera.lookat[:] = lookat
-    camera.distance = distance_m
-    camera.azimuth = azimuth_deg
-    camera.elevation = elevation_deg
-    option = mujoco.MjvOption()
-    option.geomgroup[:] = 0
-    for group in (0, 1, 2, ROBOT_GEOM_GROUP):
-        option.geomgroup[group] = 1
-    with mujoco.Renderer(model, height_px, width_px) as renderer:
-        renderer.update_scene(data, camera=camera, scene_option=option)
-        return renderer.render().copy()

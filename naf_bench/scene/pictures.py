@@ -54,9 +54,9 @@ def render_views(world: World, width: int = 400, height: int = 300, azimuth_deg:
 
 def scene_picture_png(panels: list[tuple[str, World]], title: str = "") -> bytes:
     """PNG: per panel a caption, the RGB view from the arm's side and the part-coloured view."""
-    from naf_bench.viz import _figure, figure_png_bytes
+    from naf_bench.viz import figure_png_bytes, pyplot
 
-    plt = _figure()
+    plt = pyplot()
     fig, axes = plt.subplots(2, len(panels), figsize=(3.4 * len(panels) + 0.4, 5.6), dpi=100, squeeze=False)
     for col, (caption, world) in enumerate(panels):
         rgb, parts = render_views(world)
@@ -72,3 +72,12 @@ def scene_picture_png(panels: list[tuple[str, World]], title: str = "") -> bytes
         fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     return figure_png_bytes(fig)
+
+
+def settled_scenes_png(refs, cfg, title: str = "") -> bytes:
+    """:func:`scene_picture_png` of the settled scene of every (task, seed) in ``refs`` (a panel each)."""
+    from naf_bench.scene.tasks import scene_for
+    from naf_bench.scene.world import build_world
+
+    panels = [(f"{task.name}:{seed}", build_world(scene_for(task, seed, cfg.world), cfg.world, cfg.camera)) for task, seed in refs]
+    return scene_picture_png(panels, title=title)

@@ -5,13 +5,11 @@ Every problem raises :class:`~naf_bench.errors.NafBenchError` naming the file an
 
 from __future__ import annotations
 
-import dataclasses
 import tomllib
-import typing
+from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
+from naf_bench.coerce import Source, read_section
 from naf_bench.errors import NafBenchError
 from naf_bench.objects.generator import CATEGORIES
 from naf_bench.objects.library import instances_of, part_labels_of
@@ -26,60 +24,58 @@ from naf_bench.scene.placement import (
 )
 
 
+def _source(path: Path) -> Source:
+    return Source(lambda where: f"task file {path}: field {where!r}")
+
+
 def _fail(path: Path, where: str, message: str) -> NafBenchError:
-    return NafBenchError(f"task file {path}: field {where!r}: {message}")
+    return _source(path).error(where, message)
 
 
-def _coerce(value, kind, path: Path, where: str):
-    """``value`` from TOML as the annotated ``kind`` (float, int, str, tuple[...]), or a NafBenchError naming the field."""
-    origin = typing.get_origin(kind)
-    if origin is tuple:
-        args = typing.get_args(kind)
-        if not isinstance(value, list):
-            raise _fail(path, where, f"expected a list, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_coerce(v, args[0], path, f"{where}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise _fail(path, where, f"expected {len(args)} values, got {len(value)}")
-        return tuple(_coerce(v, a, path, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
-    if kind is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-            raise _fail(path, where, f"expected a number, got {value!r}")
-        return float(value)
-    if kind is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _fail(path, where, f"expected an integer, got {value!r}")
-        return int(value)
-    if kind is str:
-        if not isinstance(value, str):
-            raise _fail(path, where, f"expected a string, got {value!r}")
-        return value
-    raise TypeError(f"unsupported field type {kind}")  # a bug in this module, not in the file
+@dataclass(frozen=True)
+class _Target:
+    """``[target]``: the object to grasp."""
+
+    category: str
+    instances: tuple[int, ...] = (0,)
 
 
-def _section(cls, table, path: Path, section: str):
-    """A dataclass of type ``cls`` from a TOML table; unknown keys and bad values name the field."""
-    if not isinstance(table, dict):
-        raise _fail(path, section, "expected a table")
-    hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls)]
-    for key in table:
-        if key not in names:
-            raise _fail(path, f"{section}.{key}", f"unknown field; allowed: {', '.join(names)}")
-    return cls(**{k: _coerce(v, hints[k], path, f"{section}.{k}") for k, v in table.items()})
+@dataclass(frozen=True)
+class _Success:
+    """``[success]``: the parts the grasp must touch."""
+
+    target_parts: tuple[str, ...]
+    description: str = ""
 
 
-def _check_range(path, where, pair, low=0.0):
-    if pair[0] < low or pair[1] < pair[0]:
-        raise _fail(path, where, f"expected [min, max] with {low} <= min <= max, got {list(pair)}")
+@dataclass(frozen=True)
+class _TaskDocument:
+    """The top level of a task file; ``randomisation`` is read by its layout's placement class."""
+
+    description: str
+    layout: str
+    target: _Target
+    success: _Success
+    settle_time_s: float = 1.5
+    randomisation: dict = field(default_factory=dict)
+
+
+def _check_within(path: Path, where: str, value: float, low: float, high: float, unit: str = "") -> None:
+    if not low <= value <= high:
+        raise _fail(path, where, f"expected {low}..{high}{unit}, got {value}")
+
+
+def _check_range(path: Path, where: str, pair, low: float = 0.0, high: float | None = None) -> None:
+    """``pair`` is [min, max] with low <= min <= max (<= high)."""
+    if pair[0] < low or pair[1] < pair[0] or (high is not None and pair[1] > high):
+        bound = "" if high is None else f" <= {high}"
+        raise _fail(path, where, f"expected [min, max] with {low} <= min <= max{bound}, got {list(pair)}")
 
 
 def _check_placement(path: Path, p) -> None:
     sec = "randomisation"
-    if getattr(p, "yaw_range_deg", 0.0) < 0 or getattr(p, "yaw_range_deg", 0.0) > 180:
-        raise _fail(path, f"{sec}.yaw_range_deg", f"expected 0..180 degrees, got {p.yaw_range_deg}")
-    if not 0 <= p.position_jitter_m <= 0.15:
-        raise _fail(path, f"{sec}.position_jitter_m", f"expected 0..0.15 m, got {p.position_jitter_m}")
+    _check_within(path, f"{sec}.yaw_range_deg", p.yaw_range_deg, 0, 180, " degrees")
+    _check_within(path, f"{sec}.position_jitter_m", p.position_jitter_m, 0, 0.15, " m")
     if isinstance(p, SupportPlacement):
         if min(p.support_size_m) <= 0.02 or max(p.support_size_m) > 0.6:
             raise _fail(path, f"{sec}.support_size_m", f"expected extents in (0.02, 0.6] m, got {list(p.support_size_m)}")
@@ -93,17 +89,12 @@ def _check_placement(path: Path, p) -> None:
                 raise _fail(path, f"{sec}.distractor_categories", f"{cat!r} is not a distractor; valid: {', '.join(valid)}")
         if not p.distractor_categories:
             raise _fail(path, f"{sec}.distractor_categories", "needs at least one category")
-        if p.distractor_count[0] < 0 or p.distractor_count[1] < p.distractor_count[0] or p.distractor_count[1] > 10:
-            raise _fail(path, f"{sec}.distractor_count", f"expected [min, max] with 0 <= min <= max <= 10, got {list(p.distractor_count)}")
-        _check_range(path, f"{sec}.distractor_distance_m", p.distractor_distance_m, low=0.0)
-        _check_range(path, f"{sec}.drop_height_m", p.drop_height_m, low=0.0)
-        if not 0 <= p.min_exposed_fraction <= 1:
-            raise _fail(path, f"{sec}.min_exposed_fraction", f"expected 0..1, got {p.min_exposed_fraction}")
+        _check_range(path, f"{sec}.distractor_count", p.distractor_count, low=0, high=10)
+        _check_range(path, f"{sec}.distractor_distance_m", p.distractor_distance_m)
+        _check_range(path, f"{sec}.drop_height_m", p.drop_height_m)
+        _check_within(path, f"{sec}.min_exposed_fraction", p.min_exposed_fraction, 0, 1)
         if p.max_attempts < 1:
             raise _fail(path, f"{sec}.max_attempts", f"expected >= 1, got {p.max_attempts}")
-
-
-TOP_LEVEL_KEYS = ("description", "layout", "settle_time_s", "target", "randomisation", "success")
 
 
 def _describe_randomisation(layout: str, p) -> str:
@@ -133,50 +124,27 @@ def load_task_file(path: str | Path) -> SceneTask:
         raise NafBenchError(f"task file {path}: cannot read it ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise NafBenchError(f"task file {path}: not valid TOML ({exc})") from None
-    for key in doc:
-        if key not in TOP_LEVEL_KEYS:
-            raise _fail(path, key, f"unknown field; allowed: {', '.join(TOP_LEVEL_KEYS)}")
-    for key in ("description", "layout", "target", "success"):
-        if key not in doc:
-            raise _fail(path, key, "missing (required)")
-    description = _coerce(doc["description"], str, path, "description")
-    layout = _coerce(doc["layout"], str, path, "layout")
+    source = _source(path)
+    doc = read_section(_TaskDocument, doc, "", source)
+    layout, target, success = doc.layout, doc.target, doc.success
     if layout not in LAYOUTS:
         raise _fail(path, "layout", f"expected one of {', '.join(LAYOUTS)}, got {layout!r}")
-    settle = _coerce(doc.get("settle_time_s", 1.5), float, path, "settle_time_s")
-    if not 0.2 <= settle <= 2.0:
-        raise _fail(path, "settle_time_s", f"expected 0.2..2.0 s, got {settle}")
+    _check_within(path, "settle_time_s", doc.settle_time_s, 0.2, 2.0, " s")
 
-    target = doc["target"]
-    if not isinstance(target, dict):
-        raise _fail(path, "target", "expected a table")
-    for key in target:
-        if key not in ("category", "instances"):
-            raise _fail(path, f"target.{key}", "unknown field; allowed: category, instances")
-    if "category" not in target:
-        raise _fail(path, "target.category", "missing (required)")
-    category = _coerce(target["category"], str, path, "target.category")
+    category = target.category
     if category not in CATEGORIES or CATEGORIES.get(category).kind == "distractor":
         valid = [c for c in CATEGORIES.names() if CATEGORIES.get(c).kind != "distractor"]
         raise _fail(path, "target.category", f"unknown target category {category!r}; valid: {', '.join(valid)}")
-    instances = _coerce(target.get("instances", [0]), tuple[int, ...], path, "target.instances")
+    instances = target.instances
     available = instances_of(category)
     if not instances or any(i not in available for i in instances):
         raise _fail(path, "target.instances", f"expected a non-empty list from {available}, got {list(instances)}")
     if layout == "on_support" and CATEGORIES.get(category).kind != "tool":
         raise _fail(path, "layout", f"'on_support' is for tools; {category!r} is a {CATEGORIES.get(category).kind}")
 
-    placement = _section(PLACEMENTS[layout], doc.get("randomisation", {}), path, "randomisation")
+    placement = read_section(PLACEMENTS[layout], doc.randomisation, "randomisation", source)
 
-    success = doc["success"]
-    if not isinstance(success, dict):
-        raise _fail(path, "success", "expected a table")
-    for key in success:
-        if key not in ("target_parts", "description"):
-            raise _fail(path, f"success.{key}", "unknown field; allowed: target_parts, description")
-    if "target_parts" not in success:
-        raise _fail(path, "success.target_parts", "missing (required)")
-    parts = _coerce(success["target_parts"], tuple[str, ...], path, "success.target_parts")
+    parts = success.target_parts
     if not parts:
         raise _fail(path, "success.target_parts", "needs at least one part")
     for inst in instances:
@@ -185,12 +153,12 @@ def load_task_file(path: str | Path) -> SceneTask:
             if label not in have:
                 raise _fail(path, "success.target_parts", f"{category} instance {inst} has no part {label!r}; its parts: {', '.join(have)}")
     _check_placement(path, placement)
-    success_text = _coerce(success.get("description", ""), str, path, "success.description") or (
+    success_text = success.description or (
         f"Lift test (DESIGN.md section 4): the {category} lifted and held, and most hand contact on the demo's part "
         f"(one of: {', '.join(parts)}).")
     return SceneTask(
         name=path.stem,
-        description=description,
+        description=doc.description,
         randomisation=_describe_randomisation(layout, placement),
         success=success_text,
         target_parts=parts,
@@ -198,7 +166,7 @@ def load_task_file(path: str | Path) -> SceneTask:
         target_category=category,
         instances=instances,
         placement=placement,
-        settle_time_s=settle,
+        settle_time_s=doc.settle_time_s,
         max_attempts=placement.max_attempts if isinstance(placement, InContextPlacement) else 10,
         source=str(path),
     )
@@ -215,4 +183,4 @@ def load_task_folder(folder: str | Path) -> list[SceneTask]:
 def register_package_tasks(registry) -> None:
     """Register the package's own task files into ``registry`` (called by TASKS on first use)."""
     for task in load_task_folder(TASKS_DIR):
-        registry.add(task.name, task)
+        registry.register(task)

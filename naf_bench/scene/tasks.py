@@ -123,7 +123,7 @@ TASKS: TaskRegistry = TaskRegistry()
 
 def register_task(task: Task) -> Task:
     """Add a task to :data:`TASKS` (duplicate names raise)."""
-    return TASKS.add(task.name, task)
+    return TASKS.register(task)
 
 
 def seed_streams(seed: int, n: int) -> list[np.random.Generator]:

@@ -72,46 +72,33 @@ RobotAttacher = Callable[[mujoco.MjSpec], None]
 
 def _add_object(spec: mujoco.MjSpec, placed: PlacedObject, friction: float) -> None:
     model = placed.model
-    parent = spec.worldbody
-    body = parent.add_body(name=model.name, pos=list(placed.pos), quat=list(placed.quat))
+    body = spec.worldbody.add_body(name=model.name, pos=list(placed.pos), quat=list(placed.quat))
     if not placed.fixed:
         body.add_freejoint(name=f"{model.name}/free")
     for k, part in enumerate(model.parts):
-        mesh = spec.add_mesh(name=f"{model.name}/visual{k}")
-        mesh.uservert = np.asarray(part.vertices, dtype=np.float64).reshape(-1).tolist()
-        mesh.userface = np.asarray(part.faces, dtype=np.int32).reshape(-1).tolist()
-        mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
-        body.add_geom(
-            name=f"{model.name}/{part.label}/{k}",
-            type=mujoco.mjtGeom.mjGEOM_MESH,
-            meshname=mesh.name,
-            contype=0,
-            conaffinity=0,
-            group=VISUAL_GROUP,
-            density=0.0,
-            rgba=list(part.rgba),
-        )
-    volumes = []
-    hull_meshes = []
-    for k, verts in enumerate(model.collision):
-        mesh = spec.add_mesh(name=f"{model.name}/hull{k}")
-        mesh.uservert = np.asarray(verts, dtype=np.float64).reshape(-1).tolist()
-        hull_meshes.append(mesh)
-        volumes.append(_hull_volume(verts))
+        _add_mesh_geom(spec, body, f"{model.name}/visual{k}", part.vertices, part.faces,
+                       name=f"{model.name}/{part.label}/{k}", contype=0, conaffinity=0, group=VISUAL_GROUP, density=0.0,
+                       rgba=list(part.rgba))
+    volumes = [_hull_volume(verts) for verts in model.collision]
     total = float(sum(volumes)) or 1.0
-    for k, (mesh, vol) in enumerate(zip(hull_meshes, volumes)):
-        body.add_geom(
-            name=f"{model.name}/collision{k}",
-            type=mujoco.mjtGeom.mjGEOM_MESH,
-            meshname=mesh.name,
-            contype=1,
-            conaffinity=1,
-            condim=4,
-            group=COLLISION_GROUP,
-            mass=model.mass_kg * vol / total,
-            friction=[friction, 0.01, 0.001],
-            rgba=[0.5, 0.5, 0.5, 0.0],
-        )
+    for k, (verts, vol) in enumerate(zip(model.collision, volumes)):
+        _add_mesh_geom(spec, body, f"{model.name}/hull{k}", verts, None,
+                       name=f"{model.name}/collision{k}", contype=1, conaffinity=1, condim=4, group=COLLISION_GROUP,
+                       mass=model.mass_kg * vol / total, friction=[friction, 0.01, 0.001], rgba=[0.5, 0.5, 0.5, 0.0])
+
+
+def _add_mesh_geom(spec: mujoco.MjSpec, body, mesh_name: str, vertices, faces, **geom) -> None:
+    """A mesh asset of ``vertices`` (N, 3; m, body frame) and a mesh geom of it on ``body``.
+
+    With ``faces`` (F, 3) the mesh is that surface, its inertia a shell's (a visual part need not be closed);
+    without, MuJoCo takes the vertices' convex hull (a collision piece).
+    """
+    mesh = spec.add_mesh(name=mesh_name)
+    mesh.uservert = np.asarray(vertices, dtype=np.float64).reshape(-1).tolist()
+    if faces is not None:
+        mesh.userface = np.asarray(faces, dtype=np.int32).reshape(-1).tolist()
+        mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh.name, **geom)
 
 
 def _hull_volume(verts: np.ndarray) -> float:

@@ -23,8 +23,8 @@ import numpy as np
 from naf_bench.io import atomic_write_bytes, atomic_write_json, atomic_write_png
 from naf_bench.objects.parts import PART_NAMES
 from naf_bench.sensing.observe import Observation
+from naf_bench.sensing.pictures import cloud_preview
 from naf_bench.sensing.pointcloud import write_ply
-from naf_bench.viz import cloud_preview
 
 
 def encode_segmentation(object_id: np.ndarray, part_id: np.ndarray) -> np.ndarray:

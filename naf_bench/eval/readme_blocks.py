@@ -1,0 +1,100 @@
+"""Generated blocks inside the READMEs: the numbers a reader sees there come from the tables, never by hand.
+
+A block is delimited by two HTML comments that Markdown does not show::
+
+    <!-- summary:begin (any note) -->
+    ...replaced by `naf-bench tables` / `naf-bench ablate`...
+    <!-- summary:end -->
+
+:func:`readme_blocks` derives every block's text from the tables written under
+a results folder; :func:`refresh_blocks` puts them into a file, leaving
+everything outside the markers as it was. A test checks the committed READMEs
+against the committed records.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from naf_bench.io import atomic_write_bytes
+
+BLOCK_SOURCES = {
+    "summary": ("summary.md", None),
+    "summary-all": ("summary.md", "| all |"),
+    "ablation": ("ablation.md", None),
+}
+"""Block name -> (table file under ``tables/``, row filter: keep only rows starting with it, or None for all)."""
+
+
+def _markdown_table(text: str, row_prefix: str | None) -> str:
+    """The first Markdown table of ``text`` (header, rule, rows), rows filtered by ``row_prefix``."""
+    lines = text.splitlines()
+    start = next((i for i, line in enumerate(lines) if line.startswith("|")), None)
+    if start is None:
+        return ""
+    table = []
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        table.append(line)
+    header, rule, rows = table[0], table[1], table[2:]
+    if row_prefix is not None:
+        rows = [r for r in rows if r.startswith(row_prefix)]
+    return "\n".join([header, rule, *rows])
+
+
+def readme_blocks(results: Path) -> dict[str, str]:
+    """Every block whose source table exists under ``results/tables``, by block name."""
+    blocks = {}
+    for name, (file, prefix) in BLOCK_SOURCES.items():
+        path = Path(results) / "tables" / file
+        if path.is_file():
+            blocks[name] = _markdown_table(path.read_text(), prefix)
+    return blocks
+
+
+def _pattern(name: str) -> re.Pattern:
+    return re.compile(rf"(<!-- {re.escape(name)}:begin[^>]*-->\n)(.*?)(<!-- {re.escape(name)}:end -->)", re.S)
+
+
+def replace_blocks(text: str, blocks: dict[str, str]) -> str:
+    """``text`` with the body of every block it has (of ``blocks``) replaced; others untouched."""
+    for name, body in blocks.items():
+        text = _pattern(name).sub(lambda m: m.group(1) + body.rstrip("\n") + "\n" + m.group(3), text)
+    return text
+
+
+def block_bodies(text: str) -> dict[str, str]:
+    """The current body of every known block in ``text``, by name."""
+    found = {}
+    for name in BLOCK_SOURCES:
+        match = _pattern(name).search(text)
+        if match:
+            found[name] = match.group(2).rstrip("\n")
+    return found
+
+
+def refresh_blocks(path: Path, blocks: dict[str, str]) -> bool:
+    """Rewrite the blocks of the file at ``path`` (atomically); True if it changed. A missing file is left alone."""
+    path = Path(path)
+    if not path.is_file():
+        return False
+    old = path.read_text()
+    new = replace_blocks(old, blocks)
+    if new == old:
+        return False
+    atomic_write_bytes(path, new.encode())
+    return True
+
+
+def refresh_readmes(results: Path) -> list[Path]:
+    """Refresh the blocks of ``results/README.md`` and, for the project's own ``results/``, of the top README."""
+    from naf_bench.paths import PROJECT_ROOT
+
+    results = Path(results)
+    blocks = readme_blocks(results)
+    targets = [results / "README.md"]
+    if results.resolve() == (PROJECT_ROOT / "results").resolve():
+        targets.append(PROJECT_ROOT / "README.md")
+    return [path for path in targets if refresh_blocks(path, blocks)]
