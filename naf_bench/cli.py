@@ -224,15 +224,20 @@ def field_cmd(
 @app.command("make-demos")
 def make_demos_cmd(
     only: Optional[List[str]] = typer.Option(None, "--only", help="Synthesise only this demo (repeatable); default: all."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Demo folder (default: tasks/demos, the committed demos)."),
     set_: Optional[List[str]] = SetOption,
 ) -> None:
-    """Synthesise the demo grasps by optimisation against the object geometry; keep those that pass the lift test."""
+    """Synthesise the demo grasps by optimisation against the object geometry; of those that pass the lift test, keep
+    the most robust to palm perturbations (`--set synthesis.robust_*` tunes the comparison)."""
     from naf_bench.eval.demos import DEMO_DIR, make_demos
+    from naf_bench.eval.experiments import load_experiments
     from naf_bench.io import ensure_writable_dir
 
     cfg = _config(set_)
-    ensure_writable_dir(DEMO_DIR)
-    found = make_demos(only, cfg, log=typer.echo)
+    for name in only or []:  # validate before the slow work
+        load_experiments().demo(name)
+    folder = ensure_writable_dir(out if out is not None else DEMO_DIR)
+    found = make_demos(only, cfg, folder=folder, log=typer.echo)
     missing = [n for n, ok in found.items() if not ok]
     typer.echo(f"{len(found) - len(missing)} of {len(found)} demos passed the lift test" + (f"; failed: {', '.join(missing)}" if missing else ""))
     if missing:
@@ -259,6 +264,22 @@ def lift_cmd(
     typer.echo(to_json({"demo": demo, "seed": seed, **result.to_dict()}))
     if record is not None:
         typer.echo(f"recorded {record}", err=True)
+
+
+@app.command("robustness")
+def robustness_cmd(
+    demo: str = typer.Option(..., "--demo", help="Demo name (see `naf-bench list`), or 'all'."),
+    perturbations: int = typer.Option(20, "--perturbations", help="Perturbations per level (palm offsets 0.5, 1, 2 cm; rotations 5, 10 deg)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: results/figures/robustness)."),
+    set_: Optional[List[str]] = SetOption,
+) -> None:
+    """Run a demo's grasp with its palm moved or turned and draw success against perturbation (<demo>.png, <demo>.json)."""
+    from naf_bench.eval.robustness import ROBUSTNESS_DIR, demo_names, write_robustness
+
+    cfg = _config(set_)
+    names = demo_names(demo)  # validated (with the demo files) before anything is written
+    for path in write_robustness(names, cfg, perturbations, out if out is not None else ROBUSTNESS_DIR, log=typer.echo):
+        typer.echo(f"wrote {path}")
 
 
 @app.command("robot-figures")

@@ -3,8 +3,10 @@
 A demo is found, never typed in: hands are optimised against the demo
 object's geometry (:mod:`naf_bench.optim.synthesis`) and the candidates are
 executed by the lift test, lowest energy first, until one succeeds on the
-demo's own scene. Only a grasp that passed is written, with the record of the
-lift that passed it.
+demo's own scene. Among the first few that pass with most of their contacts
+on the part, the one that most often still passes with its palm moved 1 cm or
+turned 5 deg (:mod:`naf_bench.eval.robustness`) is written, with the record of
+its lift, its perturbation success rate and its on-part contact share.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
 import torch
@@ -22,6 +24,7 @@ from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
 from naf_bench.eval.experiments import DemoSpec, load_experiments
 from naf_bench.eval.records import software_versions
+from naf_bench.eval.robustness import PerturbedRuns, RunGrasp, margin_perturbations, run_perturbed
 from naf_bench.paths import DEMOS_DIR
 from naf_bench.io import atomic_write_bytes, atomic_write_json, atomic_write_png
 from naf_bench.objects.parts import PART_NAMES
@@ -30,6 +33,7 @@ from naf_bench.lift.protocol import Grasp, LiftResult, LiftTest
 from naf_bench.scene.settle import object_surface_world
 from naf_bench.scene.tasks import TASKS, scene_for
 from naf_bench.scene.world import Scene
+from naf_bench.optim.config import SynthesisConfig
 
 DEMO_DIR = DEMOS_DIR
 
@@ -88,10 +92,95 @@ def _surface_points(lift: LiftTest, target: str, parts: tuple[str, ...], rng: np
     return part_pts, np.concatenate(all_pts)
 
 
-def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None] = print) -> tuple[dict | None, LiftTest]:
-    """Search for a grasp on the demo's part that passes the lift test; the stored record, or None."""
-    from naf_bench.hand.model import hand_model_for
+@dataclass(frozen=True)
+class Candidate:
+    """A synthesised hand to try as the demo, and where it came from."""
+
+    grasp: Grasp
+    info: dict
+    """Its origin for the record: {"round", "candidate", "energy", "terms"} (energy dimensionless, terms m)."""
+
+    @property
+    def label(self) -> str:
+        return f"round {self.info.get('round')} candidate {self.info.get('candidate')} (energy {self.info.get('energy', float('nan')):.4f})"
+
+
+def on_part_share(result: LiftResult) -> float:
+    """Fraction (0-1) of the hand-target contacts of a lift test that lie on the demo's parts; 0 without contacts."""
+    total = result.measures.get("contacts_total", 0)
+    return result.measures.get("contacts_on_target_parts", 0) / total if total else 0.0
+
+
+@dataclass
+class Selection:
+    """The outcome of :func:`select_most_robust`: the chosen candidate (None if none qualified) and what was compared."""
+
+    chosen: Candidate | None
+    lift: LiftResult | None
+    """The chosen candidate's unperturbed lift test."""
+    robustness: PerturbedRuns | None
+    """The chosen candidate's runs under the perturbations (complete)."""
+    compared: list[dict]
+    """One entry per candidate that lifted: its origin, on-part share and perturbation counts (or why rejected)."""
+    tried: list[str]
+    """The unperturbed outcome of every candidate tried, in order."""
+
+
+def select_most_robust(candidates: Iterable[Candidate], run: RunGrasp, syn_cfg: SynthesisConfig,
+                       log: Callable[[str], None] = print) -> Selection:
+    """Among the candidates that succeed unperturbed with at least ``syn_cfg.min_on_part_share`` of their contacts
+    on the part, the one with the most successes under the margin perturbations (ties: the earlier one).
+
+    ``candidates`` is consumed lazily: it stops after ``syn_cfg.robust_candidates`` qualified candidates or a
+    perfect score. A candidate is dropped from its perturbations as soon as it can no longer beat the best.
+    """
+    perturbed = margin_perturbations(syn_cfg.perturbation_seed, syn_cfg.robust_perturbations, syn_cfg.robust_offset_m,
+                                     syn_cfg.robust_angle_deg)
+    chosen, chosen_lift, chosen_runs = None, None, None
+    compared, tried = [], []
+    qualified = 0
+    for cand in candidates:
+        result = run(cand.grasp)
+        tried.append(result.outcome)
+        log(f"    {cand.label} -> {result.outcome} {result.reason}")
+        if not result.success:
+            continue
+        share = on_part_share(result)
+        if share < syn_cfg.min_on_part_share:
+            compared.append({**cand.info, "on_part_share": share,
+                             "rejected": f"on-part contact share {share:.2f} < {syn_cfg.min_on_part_share:.2f}"})
+            log(f"      rejected: {compared[-1]['rejected']}")
+            continue
+        qualified += 1
+        runs = run_perturbed(run, cand.grasp, perturbed, must_exceed=None if chosen_runs is None else chosen_runs.successes)
+        compared.append({**cand.info, "on_part_share": share, **runs.summary()})
+        log(f"      on-part share {share:.2f}; perturbed: {runs.successes}/{runs.trials}"
+            + ("" if runs.complete else f" (stopped: cannot beat {chosen_runs.successes}/{len(perturbed)})"))
+        if chosen_runs is None or runs.successes > chosen_runs.successes:
+            chosen, chosen_lift, chosen_runs = cand, result, runs
+        if qualified >= syn_cfg.robust_candidates or chosen_runs.successes == len(perturbed):
+            break
+    return Selection(chosen, chosen_lift, chosen_runs, compared, tried)
+
+
+def _synthesised_candidates(hand, part_pts, all_pts, syn_cfg: SynthesisConfig, generator: torch.Generator,
+                            log: Callable[[str], None]) -> Iterator[Candidate]:
+    """Rounds of optimised hands, the ``candidates_per_round`` lowest-energy ones of each, optimised only when needed."""
     from naf_bench.optim.synthesis import synthesise_candidates
+
+    for round_index in range(syn_cfg.rounds):
+        t0 = time.perf_counter()
+        optimised = synthesise_candidates(hand, part_pts, all_pts, syn_cfg, generator)
+        log(f"  round {round_index + 1}: optimised {len(optimised)} hands in {time.perf_counter() - t0:.1f} s")
+        for k, cand in enumerate(optimised[: syn_cfg.candidates_per_round]):
+            yield Candidate(Grasp(cand.position, cand.rotation, cand.joints),
+                            {"round": round_index + 1, "candidate": k + 1, "energy": cand.energy, "terms": cand.terms})
+
+
+def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None] = print) -> tuple[dict | None, LiftTest]:
+    """Search for grasps on the demo's part that pass the lift test and keep the most robust (see
+    :func:`select_most_robust`); the stored record, or None."""
+    from naf_bench.hand.model import hand_model_for
 
     syn_cfg = cfg.synthesis
     scene = scene_for(spec.task, spec.seed, cfg.world)
@@ -101,31 +190,27 @@ def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None]
     part_pts, all_pts = _surface_points(lift, target, spec.target_parts, rng)
     hand = hand_model_for(cfg)
     generator = torch.Generator().manual_seed(spec.seed)
-    tried = []
-    for round_index in range(syn_cfg.rounds):
-        t0 = time.perf_counter()
-        candidates = synthesise_candidates(hand, part_pts, all_pts, syn_cfg, generator)
-        log(f"  {spec.name}: round {round_index + 1}: optimised {len(candidates)} hands in {time.perf_counter() - t0:.1f} s")
-        for k, cand in enumerate(candidates[: syn_cfg.candidates_per_round]):
-            grasp = Grasp(cand.position, cand.rotation, cand.joints)
-            result = lift.run(grasp)
-            tried.append(result.outcome)
-            log(f"    candidate {k + 1}: energy {cand.energy:.4f} -> {result.outcome} {result.reason}")
-            if result.success:
-                record = {
-                    "name": spec.name,
-                    "task": spec.task,
-                    "seed": spec.seed,
-                    "target": target,
-                    "target_parts": list(spec.target_parts),
-                    "grasp": grasp.to_dict(),
-                    "synthesis": {"round": round_index + 1, "candidate": k + 1, "energy": cand.energy, "terms": cand.terms,
-                                  "outcomes_tried": tried},
-                    "lift": result.to_dict(),
-                    "versions": software_versions(),
-                }
-                return record, lift
-    return None, lift
+    candidates = _synthesised_candidates(hand, part_pts, all_pts, syn_cfg, generator, log)
+    sel = select_most_robust(candidates, lift.run, syn_cfg, log)
+    if sel.chosen is None:
+        return None, lift
+    record = {
+        "name": spec.name,
+        "task": spec.task,
+        "seed": spec.seed,
+        "target": target,
+        "target_parts": list(spec.target_parts),
+        "grasp": sel.chosen.grasp.to_dict(),
+        "perturbation_success_rate": sel.robustness.success_rate,
+        "on_part_contact_share": on_part_share(sel.lift),
+        "robustness": {"perturbation_seed": syn_cfg.perturbation_seed, "per_kind": syn_cfg.robust_perturbations,
+                       "offset_m": syn_cfg.robust_offset_m, "angle_deg": syn_cfg.robust_angle_deg,
+                       **sel.robustness.summary()},
+        "synthesis": {**sel.chosen.info, "outcomes_tried": sel.tried, "compared": sel.compared},
+        "lift": sel.lift.to_dict(),
+        "versions": software_versions(),
+    }
+    return record, lift
 
 
 def make_demos(names: list[str] | None, cfg: BenchConfig, folder: Path = DEMO_DIR, log: Callable[[str], None] = print) -> dict[str, bool]:
@@ -147,8 +232,11 @@ def make_demos(names: list[str] | None, cfg: BenchConfig, folder: Path = DEMO_DI
             continue
         atomic_write_json(demo_path(spec.name, folder), record)
         grasp = Grasp.from_dict(record["grasp"])
+        lift.pose_kinematically(grasp)  # the picture looks at the target's rest pose, not where a last run left it
         atomic_write_bytes(Path(folder) / f"{spec.name}.png", demo_picture(lift, grasp, f"demo {spec.name}: {', '.join(spec.target_parts)}"))
-        log(f"  {spec.name}: passed; wrote {demo_path(spec.name, folder)}")
+        rate, share = record["perturbation_success_rate"], record["on_part_contact_share"]
+        log(f"  {spec.name}: passed; {record['robustness']['successes']}/{record['robustness']['trials']} perturbed "
+            f"successes ({rate:.0%}), {share:.0%} of contacts on the part; wrote {demo_path(spec.name, folder)}")
     return found
 
 

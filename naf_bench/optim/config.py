@@ -71,6 +71,18 @@ class SynthesisConfig:
     """Rounds of optimisation (each from new random starts) before giving up."""
     candidates_per_round: int = 16
     """Lowest-energy hands of a round executed by the lift test (unreachable ones cost only an IK query)."""
+    robust_candidates: int = 4
+    """Lifting candidates (enough contacts on the part) compared by perturbation success; the most robust is kept."""
+    robust_perturbations: int = 20
+    """Perturbations of each kind (palm offset, palm rotation) a compared candidate is run under."""
+    robust_offset_m: float = 0.01
+    """Palm offset of the position perturbations, in a random direction (m)."""
+    robust_angle_deg: float = 5.0
+    """Palm rotation of the rotation perturbations, about a random axis through the palm origin (degrees)."""
+    min_on_part_share: float = 0.7
+    """Least fraction of a candidate's hand-target contacts (squeeze and hold) on the demo's parts (0-1)."""
+    perturbation_seed: int = 0
+    """Seed of the numpy Generator that draws the perturbation directions (the same demo meets the same ones)."""
     w_contact: float = 1.0
     """Weight of the fingertip/palm-to-part distance (m)."""
     w_pen: float = 1.0
