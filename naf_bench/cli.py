@@ -304,7 +304,7 @@ def _check_method(name: str) -> None:
 @run_options("backbone", "device", "workers", "threads", "plugins", "overrides")
 def run_cmd(
     task: str = typer.Option("monkey_in_context", "--task", help="Test task; its first table row is run (see `naf-bench list`)."),
-    method: str = typer.Option("naf", "--method", help="Method: naf, sparsedff, dff, or one a --plugin registers."),
+    method: str = typer.Option("naf", "--method", help="Method: naf, sparsedff, dff, oracle (the ceiling: ground truth), or one a --plugin registers."),
     demo: Optional[str] = typer.Option(None, "--demo", help="Pick the row of this test task with this demo."),
     trials: Optional[int] = typer.Option(None, "--trials", help="Number of trials (default: the row's 10)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="First trial seed (default: the row's seeds, 0-9)."),
@@ -340,7 +340,7 @@ def run_cmd(
 @app.command("tables")
 @run_options("backbone", "device", "workers", "threads", "plugins", "overrides")
 def tables_cmd(
-    methods: Optional[List[str]] = typer.Option(None, "--method", help="Methods to run (default: naf, sparsedff, dff)."),
+    methods: Optional[List[str]] = typer.Option(None, "--method", help="Methods to run (default: oracle, naf, sparsedff, dff)."),
     rows: Optional[List[str]] = typer.Option(None, "--row", help="Rows to run (default: all eleven)."),
     trials: Optional[int] = typer.Option(None, "--trials", help="Trials per row (default: the row's 10)."),
     out: Path = typer.Option(Path("results"), "--out", help="Results folder (records, tables)."),
@@ -353,7 +353,7 @@ def tables_cmd(
     from naf_bench.eval.tables import run_tables, write_row_pictures, write_tables
     from naf_bench.io import ensure_writable_dir
 
-    methods = methods or ["naf", "sparsedff", "dff"]
+    methods = methods or ["oracle", "naf", "sparsedff", "dff"]
     for m in methods:
         _check_method(m)
     cfg = options.config()

@@ -1,12 +1,20 @@
-"""The lift test: every outcome category from a real physics run, determinism, and recordings."""
+"""The lift test: every outcome category from a real physics run, the grasp controller, determinism, and recordings.
+
+World frame: z up from the table top (m); the palm's -y axis is its normal (the approach direction).
+"""
 
 import numpy as np
 import pytest
 
 from naf_bench.config import BenchConfig
 from naf_bench.eval.demos import load_demo
+from naf_bench.lift.controller import CLOSE_DIRECTION
 from naf_bench.lift.protocol import OUTCOMES, Grasp, LiftTest
 from naf_bench.scene.tasks import scene_for
+
+DEMOS_AWAITING_RESYNTHESIS = {"monkey_back", "monkey_right_arm"}
+"""Demos found under the first controller (squeeze = 1.5 x every grasp joint) that the close-to-contact controller
+drops (docs/lift_test.md); strict xfail, so the test says when a re-synthesised demo passes again."""
 
 
 @pytest.fixture(scope="module")
@@ -52,12 +60,73 @@ def test_good_grasp_on_a_distractor_is_wrong_part(demo):
     assert result.measures["height_gain_by_object_m"]["cylinder"] >= 0.15
 
 
-def test_hand_inside_the_object_is_penetration(lift, demo):
-    # 3 cm further along the palm normal (the palm's -y axis) drives the hand into the cylinder
+def test_palm_inside_the_object_is_penetration(lift, demo):
+    # 3 cm further along the palm normal (the palm's -y axis) drives the palm into the cylinder
     deeper = Grasp(demo.grasp.position - 0.03 * demo.grasp.rotation[:, 1], demo.grasp.rotation, demo.grasp.joints)
     result = lift.run(deeper)
     assert result.outcome == "penetration", result.reason
-    assert result.measures["penetration_m"] > 0.01
+    assert result.measures["penetration_m"] > lift.lift_cfg.penetration_limit_m
+    assert result.measures["penetration_geom"].startswith("cylinder/")
+
+
+def test_palm_inside_the_table_is_penetration(lift):
+    # palm facing down (palm -y = world -z), fingers along +x, palm origin at the table top over a free spot
+    down = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    result = lift.run(Grasp(np.array([0.15, 0.3, 0.0]), down, np.zeros(22)))
+    assert result.outcome == "penetration", result.reason
+    assert result.measures["penetration_geom"] == "table" and "table" in result.reason
+
+
+def test_fingertips_inside_the_object_with_the_palm_clear_are_not_penetration(lift, demo):
+    # the demo's palm pose with every closing joint 0.5 rad further in: the closed fingertips sit centimetres inside
+    # the cylinder (the first design's pre-check on the closed hand rejected this), the palm is where the demo's is
+    curled = Grasp(demo.grasp.position, demo.grasp.rotation, demo.grasp.joints + 0.5 * CLOSE_DIRECTION)
+    result = lift.run(curled)
+    assert result.measures["closed_hand_penetration_m"] > 0.02
+    assert result.measures["penetration_m"] < lift.lift_cfg.penetration_limit_m
+    assert result.outcome not in ("penetration", "unreachable"), result.reason
+
+
+def test_a_grasp_off_the_demo_like_a_transfer_still_lifts(lift, demo):
+    # What transfer gets wrong (DESIGN.md section 6): the palm 1 cm back along the approach axis (palm +y, short of
+    # the object) and every closing joint 0.2 rad flatter than the demo's. Closing to the grasp joints never reaches
+    # the cylinder (the first controller dropped it); closing to contact does. The same offset lifts horse_back and
+    # nail_hammer too (docs/lift_test.md).
+    g = demo.grasp
+    off = Grasp(g.position + 0.01 * g.rotation[:, 1], g.rotation, g.joints - 0.2 * CLOSE_DIRECTION)
+    result = lift.run(off)
+    assert result.outcome == "success", result.reason
+    m = result.measures
+    assert "th" in m["fingers_touching"] and len(m["fingers_touching"]) >= 3  # thumb against fingers
+    assert m["closed_flexion_mean_rad"] > m["grasp_flexion_mean_rad"] + 0.1  # closed past the (flat) grasp angles
+    assert m["max_target_speed_m_s"] < 1.0
+
+
+def test_a_grasp_that_sweeps_into_the_object_is_knocked_over(lift):
+    # palm 30 cm up and facing +x, straight fingers hanging down into the cylinder's upper half: the approach
+    # (10 cm along +x) sweeps them through it and tips it over before any finger closes
+    c = lift.world.data.xpos[lift.world.model.body("cylinder").id]
+    facing_x = np.column_stack([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    result = lift.run(Grasp(np.array([c[0], c[1], 0.30]), facing_x, np.zeros(22)))
+    assert "knocked_over" in OUTCOMES
+    assert result.outcome == "knocked_over", result.reason
+    m = result.measures
+    assert m["knocked_before_close"] and m["approach_hand_touched_target"]
+    assert m["approach_tilt_deg"] > lift.lift_cfg.knocked_tilt_deg
+    assert m["penetration_m"] < lift.lift_cfg.penetration_limit_m  # the palm started clear: not penetration
+
+
+def test_grip_bound_keeps_every_finger_servo_near_its_joint(lift, demo):
+    d = lift.world.data
+    assert lift.pose_kinematically(demo.grasp)
+    q = lift.index.hand_qpos(d)
+    lift.index.set_targets(d, hand_qpos=q + 1.0, hand_max_error_rad=0.3)
+    from naf_bench.hand.constants import ACTUATED_JOINTS, HAND_JOINTS
+
+    angle = q[[HAND_JOINTS.index(j) for j in ACTUATED_JOINTS]]
+    assert np.all(d.ctrl[lift.index.hand_actuator_ids] <= angle + 0.3 + 1e-12)
+    lift.index.set_targets(d, hand_qpos=q + 1.0)  # unbounded: the targets are the (clipped) 1 rad offsets
+    assert np.any(d.ctrl[lift.index.hand_actuator_ids] > angle + 0.5)
 
 
 def test_pose_out_of_reach_is_unreachable(lift, demo):
@@ -123,7 +192,8 @@ def _demo_names():
     return [d.name for d in load_experiments().demos]
 
 
-@pytest.mark.parametrize("name", _demo_names(), ids=_demo_names())
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason="synthesised under the first controller"))
+                                  if n in DEMOS_AWAITING_RESYNTHESIS else n for n in _demo_names()], ids=_demo_names())
 def test_every_committed_demo_lifts_in_its_own_scene(name):
     from naf_bench.eval.demos import replay_demo
 

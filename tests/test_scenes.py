@@ -145,6 +145,64 @@ def test_in_context_scenes_have_3_to_6_distractors_near_the_target_and_expose_it
     assert not np.allclose(tilts[0], tilts[1])
 
 
+def _tilt_deg(quat) -> float:
+    """Angle (deg) between the object frame's z axis and the world's."""
+    from naf_bench.geometry import quat_to_mat
+
+    return float(np.degrees(np.arccos(np.clip(quat_to_mat(np.asarray(quat))[2, 2], -1.0, 1.0))))
+
+
+def _paper_in_context_tasks() -> list[str]:
+    from naf_bench.eval.experiments import load_experiments
+
+    return sorted({row.test for row in load_experiments().rows if TASKS.get(row.test).layout == "in_context"})
+
+
+@pytest.mark.parametrize("name", _paper_in_context_tasks())
+def test_paper_in_context_targets_stand_upright_within_their_heading_range(name):
+    """Seeds 0-9 of the in-context tasks of the paper's tables: the settled target's up axis within 10 deg of the
+    world's, its heading within the task's range; every object released upright (the toppled variant is apart)."""
+    from naf_bench.scene.tasks import SCENE_STREAM, seed_streams
+
+    task = TASKS.get(name)
+    p = task.placement
+    assert p.target_orientation == "upright" and p.distractor_orientation == "upright"
+    for seed in range(10):
+        scene = _scene(name, seed)
+        target = next(o for o in scene.objects if o.role == "target")
+        assert _tilt_deg(target.quat) < 10.0, f"seed {seed}: target tilted {_tilt_deg(target.quat):.1f} deg"
+        heading = (_yaw(target.quat) - p.yaw_nominal_deg + 180) % 360 - 180
+        assert abs(heading) <= p.yaw_range_deg + 3.0, f"seed {seed}: heading {heading:.1f} deg from nominal"
+    released = task.draw_scene(seed_streams(0, 3)[SCENE_STREAM])
+    assert all(_tilt_deg(o.quat) < 1e-6 for o in released.objects)
+
+
+@pytest.mark.parametrize("name", ["monkey_in_context", "horse_in_context"])
+def test_in_context_drop_footprints_do_not_overlap(name):
+    from naf_bench.scene.placement import _footprint, _polygons_overlap
+
+    task = TASKS.get(name)
+    for seed in range(5):
+        drawn = task.draw_scene(np.random.default_rng(seed))
+        outlines = [_footprint(o.model, np.asarray(o.quat), o.pos[:2]) for o in drawn.objects]
+        for i in range(len(outlines)):
+            for j in range(i):
+                assert not _polygons_overlap(outlines[i], outlines[j], 0.0), (seed, drawn.objects[i].model.name, drawn.objects[j].model.name)
+
+
+def test_the_toppled_variants_topple_and_stay_out_of_the_paper_tables():
+    from naf_bench.eval.experiments import load_experiments
+
+    exp = load_experiments()
+    for name in ("monkey_in_context_toppled", "horse_in_context_toppled"):
+        p = TASKS.get(name).placement
+        assert p.target_orientation == "so3" and p.distractor_orientation == "so3"
+        assert all(row.test != name for row in exp.rows)
+    tilts = [_tilt_deg(next(o for o in _scene("monkey_in_context_toppled", seed).objects if o.role == "target").quat)
+             for seed in range(4)]
+    assert sum(t > 30.0 for t in tilts) >= 2, tilts
+
+
 @pytest.mark.parametrize("row", PAPER_ROWS, ids=[f"{d}-{p}->{t}" for d, p, t in PAPER_ROWS])
 def test_every_demo_part_exists_on_the_test_object(row):
     demo_task, part, test_task = row
@@ -198,6 +256,8 @@ BAD = [
      "field 'target.instances[1]': expected an integer, got '1'"),
     ("bad-distance", GOOD.replace('layout = "single"', 'layout = "in_context"').replace("yaw_range_deg = 30.0", "distractor_distance_m = [0.3, 0.1]"),
      "field 'randomisation.distractor_distance_m': expected [min, max] with 0.0 <= min <= max, got [0.3, 0.1]"),
+    ("bad-orientation", GOOD.replace('layout = "single"', 'layout = "in_context"').replace("yaw_range_deg = 30.0", 'target_orientation = "yaw"'),
+     "field 'randomisation.target_orientation': expected 'upright' or 'so3', got 'yaw'"),
     ("bad-fraction", GOOD.replace('layout = "single"', 'layout = "in_context"').replace("yaw_range_deg = 30.0", "min_exposed_fraction = 1.5"),
      "field 'randomisation.min_exposed_fraction': expected 0..1, got 1.5"),
 ]
@@ -230,6 +290,7 @@ def test_every_package_task_file_is_documented():
     readme = (TASKS_DIR / "README.md").read_text()
     for name in SCENE_TASKS:
         assert f"`{name}`" in readme
+        assert f"- Randomisations: {TASKS.get(name).randomisation}\n" in readme, f"{name}: tasks/README.md is stale"
 
 
 def test_target_surface_in_the_world_frame_after_settling(settled):

@@ -169,7 +169,7 @@ def test_tables_are_rebuilt_from_records_alone(tmp_path):
 def test_methods_registry_is_open_to_new_methods():
     from naf_bench.methods import METHODS, Method
 
-    assert METHODS.names() == ["dff", "naf", "sparsedff"]
+    assert METHODS.names() == ["dff", "naf", "oracle", "sparsedff"]
     with pytest.raises(ValueError, match="already registered"):
         METHODS.register(Method("naf", "dup", field="naf"))
 

@@ -183,8 +183,19 @@ def transfer(scene_field: SceneField, ctx: RowContext) -> TransferredGrasp:
     featured = scene_field.featured
     t0 = time.perf_counter()
     generator = torch.Generator().manual_seed(int(featured.sensed.request.seed))
-    result = ctx.method.transfer(ctx.hand, scene_field.field, ctx.demo_features, featured.features.points, ctx.cfg, generator)
+    truth = {"ground_truth": ground_truth(featured.sensed, ctx)} if getattr(ctx.method, "uses_ground_truth", False) else {}
+    result = ctx.method.transfer(ctx.hand, scene_field.field, ctx.demo_features, featured.features.points, ctx.cfg, generator,
+                                 **truth)
     return TransferredGrasp(result, time.perf_counter() - t0)
+
+
+def ground_truth(sensed: SensedScene, ctx: RowContext):
+    """The :class:`naf_bench.methods.GroundTruth` of a trial (settled test scene, demo, settled demo scene): given only
+    to methods with ``uses_ground_truth`` (the oracle)."""
+    from naf_bench.methods import GroundTruth
+    from naf_bench.scene.tasks import scene_for
+
+    return GroundTruth(sensed.scene, ctx.demo, scene_for(ctx.demo.task, ctx.demo.seed, ctx.cfg.world))
 
 
 def select(transferred: TransferredGrasp, sensed: SensedScene, ctx: RowContext) -> SelectedGrasp:
@@ -197,7 +208,7 @@ def select(transferred: TransferredGrasp, sensed: SensedScene, ctx: RowContext) 
     test = LiftTest(scene, scene.target, ctx.demo.target_parts, ctx.cfg)
     result, checked = transferred.result, None
     if ctx.cfg.optim.reachable_restart:
-        result, checked = choose_reachable(ctx.hand, transferred.result, test)
+        result, checked = choose_reachable(ctx.hand, transferred.result, test, getattr(ctx.method, "restart", None))
     return SelectedGrasp(result, transferred.result.best_restart, checked, test, time.perf_counter() - t0)
 
 
@@ -256,18 +267,20 @@ def record(ctx: RowContext, featured: FeaturedScene, scene_field: SceneField, tr
 # -- helpers of the stages -------------------------------------------------------------------
 
 
-def choose_reachable(hand, opt, test) -> tuple[object, list[dict]]:
+def choose_reachable(hand, opt, test, restart=None) -> tuple[object, list[dict]]:
     """The lowest-energy restart whose poses the arm reaches (``optim.reachable_restart``), and what was checked.
 
     Restarts are tried lowest energy first and the first reachable one wins; if none is, the lowest-energy restart
-    stays the winner (and the lift test will record it as unreachable).
+    stays the winner (and the lift test will record it as unreachable). ``restart(hand, opt, index)`` makes restart
+    ``index`` the winner (default :func:`naf_bench.optim.transfer.select_restart`; a method may keep exact grasps).
     """
     from naf_bench.lift.protocol import Grasp, reachable
     from naf_bench.optim.transfer import restarts_by_energy, select_restart
 
+    restart = select_restart if restart is None else restart
     checked = []
     for index in restarts_by_energy(opt):
-        candidate = select_restart(hand, opt, index)
+        candidate = restart(hand, opt, index)
         reasons = test.reachability(Grasp(candidate.position, candidate.rotation, candidate.joints))
         checked.append({"restart": index, "energy": candidate.energy, "reachability": reasons})
         if reachable(reasons):

@@ -19,8 +19,14 @@ from naf_bench.eval.readme_blocks import refresh_readmes
 from naf_bench.eval.records import load_records
 from naf_bench.io import atomic_write_bytes
 
-METHOD_ORDER = ("naf", "sparsedff", "dff")
-METHOD_LABEL = {"naf": "NAF", "sparsedff": "SparseDFF", "dff": "DFF"}
+METHOD_ORDER = ("naf", "sparsedff", "dff", "oracle")
+METHOD_LABEL = {"naf": "NAF", "sparsedff": "SparseDFF", "dff": "DFF", "oracle": "Oracle (ceiling, ground truth)"}
+"""The oracle (:mod:`naf_bench.methods.oracle`) sees the true object pose: each row's ceiling, with no paper number."""
+
+
+def paper_cell(row, method: str) -> str:
+    """The paper's real-robot count of ``method`` on ``row`` ("k/10"), or "-" where the paper has none (the oracle)."""
+    return f"{row.paper[method]}/10" if method in row.paper else "-"
 
 
 def _cell(records: list[dict]) -> tuple[int, int, str]:
@@ -75,13 +81,14 @@ def markdown_table(experiments: Experiments, table: str, groups, records: list[d
     lines = [f"# {table.capitalize()} table: simulated lift tests (ours) beside the paper's real robot",
              "",
              "Each cell: successes / trials [Wilson 95% interval] in naf-bench; *paper* = the paper's real-robot count out of 10.",
+             "The oracle is each row's ceiling, not a method: it uses the ground-truth object pose (DESIGN.md section 4).",
              "",
              "| pre-train | demo | test | " + " | ".join(f"{METHOD_LABEL[m]} (ours) | {METHOD_LABEL[m]} (paper)" for m in METHOD_ORDER) + " |",
              "|---|---|---|" + "---|---|" * len(METHOD_ORDER)]
     for entry in table_rows(experiments, table, groups):
         row = entry["row"]
         pre = ", ".join(str(r) for r in row.pretrain)
-        cells = " | ".join(f"{entry['cells'][m][2]} | {row.paper.get(m, '-')}/10" for m in METHOD_ORDER)
+        cells = " | ".join(f"{entry['cells'][m][2]} | {paper_cell(row, m)}" for m in METHOD_ORDER)
         lines.append(f"| {pre} | {row.demo} | {row.test} | {cells} |")
     mine = [r for r in records if any(r["row"] == row.name for row in experiments.rows if row.table == table)]
     outcomes = Counter((r["method"], r["outcome"]) for r in mine)
@@ -107,7 +114,7 @@ def latex_table(experiments: Experiments, table: str, groups) -> str:
     for entry in table_rows(experiments, table, groups):
         row = entry["row"]
         pre = esc(", ".join(str(r) for r in row.pretrain))
-        cells = " & ".join(f"{entry['cells'][m][0]}/{entry['cells'][m][1]} & {row.paper.get(m, '-')}/10" for m in METHOD_ORDER)
+        cells = " & ".join(f"{entry['cells'][m][0]}/{entry['cells'][m][1]} & {paper_cell(row, m)}" for m in METHOD_ORDER)
         lines.append(f"{pre} & {esc(row.demo)} & {esc(row.test)} & {cells} " + r"\\")
     lines += [r"\bottomrule", r"\end{tabular}"]
     return "\n".join(lines) + "\n"
@@ -126,7 +133,7 @@ def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
     mine = [r for r in records if "outcome" in r and r.get("row") in rows]
     lines = ["# Summary: every trial of the three tables, by method", "",
              "success = lifted and on the demo's part; *lifted* = the target rose, was held and left the table, on any part.",
-             "Paper = the paper's real-robot successes over the same rows.", "",
+             "Paper = the paper's real-robot successes over the same rows. The oracle is each row's ceiling from ground truth.", "",
              "| table | method | success | lifted (any part) | paper | " + " | ".join(failures) + " |",
              "|---|---|---|---|---|" + "---|" * len(failures)]
     for table in (*TABLES, "all"):
@@ -137,16 +144,17 @@ def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
             k, n, cell = _cell(recs)
             lifted = sum(_lifted_any_part(r) for r in recs)
             row_names = {r["row"] for r in recs}
-            paper = sum(row.paper.get(m, 0) for row in experiments.rows if row.name in row_names)
+            with_paper = [row for row in experiments.rows if row.name in row_names and m in row.paper]
+            paper = f"{sum(row.paper[m] for row in with_paper)}/{10 * len(with_paper)}" if with_paper else "-"
             outcomes = Counter(r["outcome"] for r in recs)
-            lines.append(f"| {table} | {METHOD_LABEL[m]} | {cell} | {lifted}/{n} | {paper}/{10 * len(row_names)} | "
+            lines.append(f"| {table} | {METHOD_LABEL[m]} | {cell} | {lifted}/{n} | {paper} | "
                          + " | ".join(str(outcomes.get(o, 0)) for o in failures) + " |")
     lines += ["", "Produced by `naf-bench tables` from the per-trial records in `results/records/`:", ""]
     lines += [f"- {p}" for p in provenance(mine)] if mine else ["- no records yet"]
     return "\n".join(lines) + "\n"
 
 
-OUTCOME_COLOURS = {"success": "#2e9e57", "slipped": "#9fd39b", "dropped": "#f2b134", "missed": "#c9c9c9",
+OUTCOME_COLOURS = {"success": "#2e9e57", "slipped": "#9fd39b", "dropped": "#f2b134", "knocked_over": "#8c564b", "missed": "#c9c9c9",
                    "wrong_part": "#8172b2", "unreachable": "#c44e52", "penetration": "#dd8452", "sim_error": "#222222"}
 
 

@@ -89,18 +89,33 @@ class ContactSensor:
         return Contacts(np.array(hand_object, dtype=np.int64), np.array(points, dtype=np.float64).reshape(-1, 3),
                         np.array(forces, dtype=np.float64), frozenset(on_table))
 
-    def deepest_penetration(self) -> tuple[float, str]:
-        """Deepest hand contact with an object or the table (m, >= 0) and the name of the geom it enters."""
+    def deepest_penetration(self, geoms: np.ndarray | None = None) -> tuple[float, str]:
+        """Deepest contact of a geom in ``geoms`` ((ngeom,) bool; default the hand's) with an object or the table
+        (m, >= 0), and the name of the geom it enters."""
         m, d = self.world.model, self.world.data
+        mine = self.hand_geom if geoms is None else geoms
         deepest, what = 0.0, ""
         for i in range(d.ncon):
             c = d.contact[i]
             g1, g2 = int(c.geom1), int(c.geom2)
-            if self.hand_geom[g1] != self.hand_geom[g2] and -c.dist > deepest:
-                other = g2 if self.hand_geom[g1] else g1
+            if mine[g1] != mine[g2] and -c.dist > deepest:
+                other = g2 if mine[g1] else g1
                 if self.object_of_geom[other] >= TABLE_OBJECT_ID:
                     deepest, what = float(-c.dist), m.geom(other).name
         return deepest, what
+
+
+def robot_geom_mask(model: mujoco.MjModel, prefixes: tuple[str, ...]) -> np.ndarray:
+    """(ngeom,) bool: the geom's body name starts with one of ``prefixes`` (the hand's "robot0:", the arm's "ur10e/")."""
+    body = np.array([model.body(b).name.startswith(prefixes) for b in range(model.nbody)])
+    return body[model.geom_bodyid]
+
+
+def tilt_and_shift(rot_start: np.ndarray, pos_start: np.ndarray, rot_now: np.ndarray, pos_now: np.ndarray) -> tuple[float, float]:
+    """How far a body tipped (deg: angle its rotation since the start turned world z; a spin about z is 0) and moved
+    (m: its centre of mass, world frame) between two poses (3x3 rotations, positions in m)."""
+    r = rot_now @ rot_start.T
+    return float(np.degrees(np.arccos(np.clip(r[2, 2], -1.0, 1.0)))), float(np.linalg.norm(pos_now - pos_start))
 
 
 class PartLookup:

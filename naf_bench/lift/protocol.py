@@ -1,22 +1,21 @@
 """The lift test: execute a grasp with the UR10e and Shadow Hand in physics, and judge it.
 
-Protocol (DESIGN.md section 4, after DexGraspBench's tabletop test plus a hold):
+Protocol (DESIGN.md section 4, after DexGraspBench's tabletop test plus a hold; docs/lift_test.md has the
+settings and the measurements behind them). One controller for every grasp (:mod:`naf_bench.lift.controller`):
 
-1. IK for the grasp pose of the hand root (palm); unreachable -> ``unreachable``.
-2. Penetration pre-check: with the arm at that solution and the fingers at
-   the grasp joints, the deepest hand-object (or hand-table) contact must be
-   under ``penetration_limit_m``; otherwise ``penetration``.
-3. IK for the pre-grasp: the same orientation, ``pregrasp_offset_m`` back
-   along the approach axis (the palm normal is the palm's -y axis, so back is
-   +y), fingers opened to ``q_pre = (1 - open_fraction) q_grasp``.
-4. The arm starts at the pre-grasp (fingers open) and moves to the grasp with
-   its joint targets interpolated between the two IK solutions (a 10 cm move
-   at a fixed orientation, so the palm path is close to straight).
-5. Close: finger targets from ``q_pre`` to ``q_grasp``; squeeze: on to
-   ``q_squeeze = 2 q_grasp - q_pre`` (the pre-grasp offset mirrored). The
-   finger actuators' ctrlrange equals the joint range, so a squeeze target
-   past a joint limit is clipped there: the record says how much was clipped.
-6. Lift the palm ``lift_height_m`` straight up (IK), then hold ``hold_time_s``.
+1. pre-shape ``q_pre``: every finger joint of the grasp opened ``open_fraction`` of the way to flat;
+2. IK for the grasp pose of the hand root (palm), checked clear of the table with the grasp's joints. A palm,
+   forearm or arm link (not a finger link) more than ``penetration_limit_m`` inside an object or the table there,
+   fingers in the pre-shape, is ``penetration`` (fingertips are not judged: closing resolves them; a pose the IK
+   refuses for a collision is re-solved without the check to measure this); otherwise an IK failure is
+   ``unreachable``;
+3. IK for the pre-grasp (``pregrasp_offset_m`` back along the palm's +y, the approach axis; pre-shape) and the
+   lift pose (grasp joints);
+4. approach: the arm moves from the pre-grasp to the grasp (joint targets interpolated; a 10 cm move at a fixed
+   orientation), fingers in the pre-shape; the target's tilt and shift over it are measured;
+5. close and squeeze each finger to contact (:class:`~naf_bench.lift.controller.FingerCloser`), lift the palm
+   ``lift_height_m`` straight up (IK), hold ``hold_time_s``; from the close on every finger servo's error is
+   bounded by ``grip_max_error_rad``.
 
 Success (all measured in physics, with :mod:`naf_bench.lift.measure`, as the gym env measures):
 
@@ -28,30 +27,31 @@ Success (all measured in physics, with :mod:`naf_bench.lift.measure`, as the gym
   labelled face of the object's surface;
 - trial success = lift and semantic.
 
-Outcomes: success, slipped, dropped, missed, wrong_part, unreachable,
-penetration, sim_error (a physics blow-up is an outcome, never a crash).
+Outcomes: success, slipped, dropped, knocked_over (not lifted, and the approach tipped the target more than
+``knocked_tilt_deg`` or moved it more than ``knocked_shift_m`` before the fingers closed), missed, wrong_part,
+unreachable, penetration, sim_error (a physics blow-up is an outcome, never a crash).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import mujoco
 import numpy as np
 
 from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
-from naf_bench.hand.constants import HAND_JOINTS
-from naf_bench.lift import measure
+from naf_bench.hand.constants import HAND_JOINTS, PREFIX
+from naf_bench.lift import controller, measure
 from naf_bench.lift.config import LiftConfig
 from naf_bench.objects.parts import PART_NAMES
 from naf_bench.robot.arm_ik import ArmIK
 from naf_bench.robot.config import RobotConfig
-from naf_bench.robot.model import ARM_JOINTS, RobotIndex, robot_attacher
+from naf_bench.robot.model import ARM_JOINTS, ARM_PREFIX, RobotIndex, robot_attacher
 from naf_bench.scene.world import Scene, SimulationError, build_world
 
-OUTCOMES = ("success", "slipped", "dropped", "missed", "wrong_part", "unreachable", "penetration", "sim_error")
+OUTCOMES = ("success", "slipped", "dropped", "knocked_over", "missed", "wrong_part", "unreachable", "penetration", "sim_error")
 """Every outcome a trial can end in."""
 
 
@@ -143,8 +143,13 @@ class LiftTest:
         self.world = build_world(scene, cfg.world, cfg.camera, robot=robot_attacher(self.robot_cfg))
         self.index = RobotIndex.from_model(self.world.model)
         self.ik = ArmIK(self.world.model, self.robot_cfg)
+        self._ik_ignoring_collisions: ArmIK | None = None
         m = self.world.model
         self._sensor = measure.ContactSensor(self.world)
+        self._finger_geom = controller.finger_of_geom(m)
+        self._robot_geom = measure.robot_geom_mask(m, (PREFIX, ARM_PREFIX))
+        self._palm_and_arm_geom = self._robot_geom & (self._finger_geom < 0)
+        self._joint_ranges = m.jnt_range[[m.joint(j).id for j in HAND_JOINTS]].copy()
         self._free_objects = [p.model.name for p in scene.objects if not p.fixed]
         self._body_of_object = {p.model.name: m.body(p.model.name).id for p in scene.objects}
         self._parts = measure.PartLookup(scene.objects[self.target_index - 1].model)
@@ -163,30 +168,38 @@ class LiftTest:
     def _object_pos(self, name: str) -> np.ndarray:
         return self.world.data.xpos[self._body_of_object[name]].copy()
 
-    def _run(self, duration_s: float, arm_from, arm_to, hand_from, hand_to, sampler) -> None:
-        """Interpolate the targets over ``duration_s``, stepping physics; ``sampler`` runs every sample period."""
+    def _run(self, duration_s: float, arm_from, arm_to, hand, sampler, grip_limit: float | None = None, each_step=None) -> None:
+        """Interpolate the arm targets over ``duration_s``, stepping physics; ``hand(t)`` gives the finger targets
+        ``t`` s into the phase; ``each_step(t)`` runs after every step, ``sampler`` every sample period."""
         dt = self.world.model.opt.timestep
         steps = max(1, int(round(duration_s / dt)))
         every = max(1, int(round(self.lift_cfg.sample_period_s / dt)))
         for k in range(1, steps + 1):
             a = k / steps
             s = 0.5 - 0.5 * np.cos(np.pi * a)  # smooth start and stop
-            arm = None if arm_from is None else (1 - s) * arm_from + s * arm_to
-            hand = None if hand_from is None else (1 - s) * hand_from + s * hand_to
-            self.index.set_targets(self.world.data, arm_qpos=arm, hand_qpos=hand)
+            arm = (1 - s) * arm_from + s * arm_to
+            self.index.set_targets(self.world.data, arm_qpos=arm, hand_qpos=hand((k - 1) * dt), hand_max_error_rad=grip_limit)
             self.world.step()
+            if each_step is not None:
+                each_step(k * dt)
             if k % every == 0 or k == steps:
                 sampler()
+
+    def _palm_penetration(self, arm_qpos: np.ndarray, q_pre: np.ndarray) -> tuple[float, str]:
+        """Deepest palm, forearm or arm-link penetration of an object or the table, robot placed kinematically."""
+        self._reset(arm_qpos, q_pre)
+        return self._sensor.deepest_penetration(self._palm_and_arm_geom)
 
     # -- the protocol ----------------------------------------------------------------
 
     def _solve_poses(self, grasp: Grasp):
-        """IK for the grasp, pre-grasp and lift poses, each tried only if the one before is reachable."""
+        """IK for the grasp, pre-grasp and lift poses, each tried only if the one before is reachable; the robot's
+        clearance from the table is checked with the grasp's joints, at the pre-grasp with the pre-shape."""
         lc = self.lift_cfg
+        q_pre = controller.preshape(grasp.joints, lc.open_fraction)
         at_grasp = self.ik.solve(grasp.position, grasp.rotation, grasp.joints)
-        q_pre_hand = (1 - lc.open_fraction) * grasp.joints
         pre_pos = grasp.pregrasp_position(lc.pregrasp_offset_m)
-        at_pre = self.ik.solve(pre_pos, grasp.rotation, q_pre_hand) if at_grasp.ok else None
+        at_pre = self.ik.solve(pre_pos, grasp.rotation, q_pre) if at_grasp.ok else None
         lift_pos = grasp.position + np.array([0.0, 0.0, lc.lift_height_m])
         at_lift = self.ik.solve(lift_pos, grasp.rotation, grasp.joints) if at_pre is not None and at_pre.ok else None
         return at_grasp, at_pre, at_lift
@@ -195,6 +208,14 @@ class LiftTest:
         """Whether the arm reaches the grasp, pre-grasp and lift poses of ``grasp`` without touching the table, floor
         or pedestal: {"grasp"|"pregrasp"|"lift": "ok" | why not | "not tried"}. Uses no object geometry."""
         return _reach_reasons(*self._solve_poses(grasp))
+
+    def _blocked_pose_penetration(self, grasp: Grasp, q_pre: np.ndarray) -> tuple[float, str] | None:
+        """For a grasp pose the IK rejected: the palm/arm penetration at the pose solved without collision checks
+        (None if the arm cannot reach it even so)."""
+        if self._ik_ignoring_collisions is None:
+            self._ik_ignoring_collisions = ArmIK(self.world.model, replace(self.robot_cfg, ik_clearance_m=-1.0))
+        free = self._ik_ignoring_collisions.solve(grasp.position, grasp.rotation, grasp.joints)
+        return self._palm_penetration(free.arm_qpos, q_pre) if free.ok else None
 
     def run(self, grasp: Grasp, recording=None) -> LiftResult:
         """Execute ``grasp``; never raises for physics failures (they become ``sim_error``)."""
@@ -205,51 +226,54 @@ class LiftTest:
 
         t0 = time.perf_counter()
         at_grasp, at_pre, at_lift = self._solve_poses(grasp)
-        q_pre_hand = (1 - lc.open_fraction) * grasp.joints
-        timings["ik"] = time.perf_counter() - t0
+        closer = controller.FingerCloser(grasp.joints, self._joint_ranges, lc)
+        q_pre = closer.start
         measures["reachability"] = _reach_reasons(at_grasp, at_pre, at_lift)
+        pen = self._palm_penetration(at_grasp.arm_qpos, q_pre) if at_grasp.ok else self._blocked_pose_penetration(grasp, q_pre)
+        timings["ik"] = time.perf_counter() - t0
+        if pen is not None:
+            measures["penetration_m"], measures["penetration_geom"] = pen
+            if pen[0] > lc.penetration_limit_m:
+                return self._finish("penetration", f"palm or arm inside {pen[1]} by {pen[0] * 1000:.1f} mm at the grasp pose",
+                                    measures, timings, t_start)
         if not at_grasp.ok:
             return self._finish("unreachable", f"grasp pose: {at_grasp.reason}", measures, timings, t_start)
-
-        # penetration pre-check at the grasp pose (arm placed kinematically, no dynamics)
-        self._reset(at_grasp.arm_qpos, grasp.joints)
-        depth, geom = self._sensor.deepest_penetration()
-        measures["penetration_m"] = depth
-        measures["penetration_geom"] = geom
-        if depth > lc.penetration_limit_m:
-            return self._finish("penetration", f"grasp pose penetrates {geom} by {depth * 1000:.1f} mm", measures, timings, t_start)
+        self._reset(at_grasp.arm_qpos, grasp.joints)  # the old pre-check's quantity, recorded, not judged
+        measures["closed_hand_penetration_m"] = self._sensor.deepest_penetration()[0]
         if not at_pre.ok:
             return self._finish("unreachable", f"pre-grasp pose: {at_pre.reason}", measures, timings, t_start)
         if not at_lift.ok:
             return self._finish("unreachable", f"lift pose: {at_lift.reason}", measures, timings, t_start)
 
-        q_squeeze = 2 * grasp.joints - q_pre_hand
-        lo = self.world.model.jnt_range[[self.world.model.joint(j).id for j in HAND_JOINTS], 0]
-        hi = self.world.model.jnt_range[[self.world.model.joint(j).id for j in HAND_JOINTS], 1]
-        measures["squeeze_clipped_rad"] = float(np.abs(q_squeeze - np.clip(q_squeeze, lo, hi)).sum())
-
         t0 = time.perf_counter()
-        self._reset(at_pre.arm_qpos, q_pre_hand)
+        self._reset(at_pre.arm_qpos, q_pre)
+        d = self.world.data
+        measures["pregrasp_penetration_m"] = self._sensor.deepest_penetration(self._robot_geom)[0]  # recorded, not judged
         rest = {name: self._object_pos(name) for name in self._free_objects}
+        target_body = self._body_of_object[self.target]
+        target_start = (d.xmat[target_body].reshape(3, 3).copy(), d.xipos[target_body].copy())
+        target_dof = self.world.model.body_dofadr[target_body]
         phase = {"name": "approach"}
         touched: set[int] = set()
         part_counts = np.zeros(len(PART_NAMES), dtype=np.int64)
         hold_rel: list[np.ndarray] = []
-        peak_rise = {"value": 0.0}
-        target_body = self._body_of_object[self.target]
+        peak = {"rise": 0.0, "speed": 0.0, "approach_touch": False}
         palm = self.index.hand_root_body_id
         joint_ids = [self.world.model.joint(n).id for n in ARM_JOINTS + HAND_JOINTS]
         joint_adr = self.world.model.jnt_qposadr[joint_ids]
 
         def sampler() -> None:
-            d = self.world.data
             contacts = self._sensor.contacts()
             touched.update(contacts.in_hand)
             points, forces = contacts.of_object(self.target_index)
             parts = self._parts.of_world_points(d, target_body, points)
             if phase["name"] in ("squeeze", "hold"):
                 np.add.at(part_counts, parts, 1)
-            peak_rise["value"] = max(peak_rise["value"], float(d.xpos[target_body][2] - rest[self.target][2]))
+            if phase["name"] == "approach" and len(points):
+                peak["approach_touch"] = True
+            peak["rise"] = max(peak["rise"], float(d.xpos[target_body][2] - rest[self.target][2]))
+            if target_dof >= 0:
+                peak["speed"] = max(peak["speed"], float(np.linalg.norm(d.qvel[target_dof:target_dof + 3])))
             if phase["name"] == "hold":
                 hold_rel.append(measure.in_body_frame(d, palm, d.xpos[target_body]))
             if recording is not None:
@@ -257,23 +281,41 @@ class LiftTest:
                 poses["palm"] = (d.xpos[palm], d.xquat[palm])
                 recording.sample(d.time, d.qpos[joint_adr], poses, points, [PART_NAMES[i] for i in parts], forces)
 
+        def disturbance(prefix: str) -> None:
+            tilt, shift = measure.tilt_and_shift(*target_start, d.xmat[target_body].reshape(3, 3), d.xipos[target_body])
+            measures[prefix + "_tilt_deg"], measures[prefix + "_shift_m"] = tilt, shift
+
+        def feel(t: float) -> None:
+            touching = controller.fingers_touching(d, self._finger_geom, self._sensor.object_of_geom, self.target_index)
+            if touching.any():
+                closer.touch(touching, self.index.hand_qpos(d), t)
+
+        grip = lc.grip_max_error_rad
         try:
-            self._run(lc.approach_time_s, at_pre.arm_qpos, at_grasp.arm_qpos, q_pre_hand, q_pre_hand, sampler)
+            self._run(lc.approach_time_s, at_pre.arm_qpos, at_grasp.arm_qpos, lambda t: q_pre, sampler)
+            disturbance("approach")
             phase["name"] = "close"
-            self._run(lc.close_time_s, at_grasp.arm_qpos, at_grasp.arm_qpos, q_pre_hand, grasp.joints, sampler)
+            self._run(lc.close_time_s, at_grasp.arm_qpos, at_grasp.arm_qpos, closer.targets, sampler, grip, feel)
             phase["name"] = "squeeze"
-            self._run(lc.squeeze_time_s, at_grasp.arm_qpos, at_grasp.arm_qpos, grasp.joints, q_squeeze, sampler)
+            t_close = lc.close_time_s
+            self._run(lc.squeeze_time_s, at_grasp.arm_qpos, at_grasp.arm_qpos, lambda t: closer.targets(t_close + t), sampler,
+                      grip, lambda t: feel(t_close + t))
+            disturbance("closed")
+            measures.update(closer.summary(self.index.hand_qpos(d)))
+            final = closer.targets(t_close + lc.squeeze_time_s)
             phase["name"] = "lift"
-            self._run(lc.lift_time_s, at_grasp.arm_qpos, at_lift.arm_qpos, q_squeeze, q_squeeze, sampler)
+            self._run(lc.lift_time_s, at_grasp.arm_qpos, at_lift.arm_qpos, lambda t: final, sampler, grip)
             phase["name"] = "hold"
-            self._run(lc.hold_time_s, at_lift.arm_qpos, at_lift.arm_qpos, q_squeeze, q_squeeze, sampler)
+            self._run(lc.hold_time_s, at_lift.arm_qpos, at_lift.arm_qpos, lambda t: final, sampler, grip)
         except (SimulationError, mujoco.FatalError) as exc:
             timings["physics"] = time.perf_counter() - t0
-            measures["simulated_s"] = float(self.world.data.time)
+            measures["simulated_s"] = float(d.time)
             return self._finish("sim_error", f"{phase['name']}: {exc}", measures, timings, t_start)
         timings["physics"] = time.perf_counter() - t0
-        measures["simulated_s"] = float(self.world.data.time)
-        return self._judge(rest, touched, part_counts, hold_rel, peak_rise["value"], measures, timings, t_start)
+        measures["simulated_s"] = float(d.time)
+        measures["approach_hand_touched_target"] = peak["approach_touch"]
+        measures["max_target_speed_m_s"] = peak["speed"]
+        return self._judge(rest, touched, part_counts, hold_rel, peak["rise"], measures, timings, t_start)
 
     def _judge(self, rest, touched, part_counts, hold_rel, peak_rise, measures, timings, t_start) -> LiftResult:
         lc = self.lift_cfg
@@ -285,12 +327,14 @@ class LiftTest:
         lifted = (target_rise >= lc.success_height_m and self.target_index in in_hand
                   and self.target_index not in on_table and drift < lc.max_drift_m)
         on_target_part, total, semantic = measure.majority_on_parts(part_counts, self.target_part_ids)
+        knocked = measures["approach_tilt_deg"] > lc.knocked_tilt_deg or measures["approach_shift_m"] > lc.knocked_shift_m
         measures.update({
             "height_gain_m": target_rise,
             "peak_height_gain_m": peak_rise,
             "hold_drift_m": drift,
             "target_in_hand": self.target_index in in_hand,
             "target_on_table": self.target_index in on_table,
+            "knocked_before_close": bool(knocked),
             "contacts_by_part": measure.counts_by_part(part_counts),
             "contacts_on_target_parts": on_target_part,
             "contacts_total": total,
@@ -305,6 +349,9 @@ class LiftTest:
             outcome, reason = "wrong_part", f"lifted, but {on_target_part} of {total} contacts on {', '.join(self.target_parts)}"
         elif other_lifted:
             outcome, reason = "wrong_part", f"lifted {', '.join(other_lifted)} instead of {self.target}"
+        elif knocked:
+            outcome, reason = "knocked_over", (f"the approach tipped the target {measures['approach_tilt_deg']:.0f} deg and moved it "
+                                               f"{measures['approach_shift_m'] * 100:.1f} cm before the fingers closed")
         elif not touched:
             outcome, reason = "missed", "the hand never touched an object"
         elif self.target_index not in touched:
@@ -340,4 +387,6 @@ class LiftTest:
             "iterations": int(opt.iterations),
             "impratio": float(opt.impratio),
             "hand_kp_scale": float(self.robot_cfg.hand_kp_scale),
+            "hand_forcerange_scale": float(self.robot_cfg.hand_forcerange_scale),
+            "controller": asdict(self.lift_cfg),
         }

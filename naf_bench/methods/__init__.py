@@ -7,7 +7,10 @@ same per-point features. Built in:
   self-supervised on the row's pre-training scenes);
 - ``sparsedff``: SparseDFF (per-view points, cross-view pruning, a refinement
   MLP trained on the pre-training scenes, IDW field);
-- ``dff``: a distilled feature field (multi-view averaged features, IDW).
+- ``dff``: a distilled feature field (multi-view averaged features, IDW);
+- ``oracle``: the ceiling of each row, from ground truth (:mod:`naf_bench.methods.oracle`):
+  the only method that sets ``uses_ground_truth``, so the transfer stage hands it a
+  :class:`GroundTruth`; every other method never sees one.
 
 A new method is a :class:`Method` (or a subclass overriding any step)
 registered under its own name, from any module::
@@ -21,11 +24,45 @@ then ``naf-bench run --plugin my_module --method mine``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from naf_bench.registry import Registry
+
+if TYPE_CHECKING:
+    from naf_bench.eval.demos import Demo
+    from naf_bench.optim.transfer import OptimResult
+    from naf_bench.scene.world import PlacedObject, Scene
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """What only a method with ``uses_ground_truth`` is given: the settled test scene and the demo with its own
+    settled scene (object rest poses in the world frame, m)."""
+
+    scene: Scene
+    """The settled test scene the lift test starts from."""
+    demo: Demo
+    demo_scene: Scene
+    """The settled scene the demo grasp was recorded in."""
+
+    @property
+    def target(self) -> PlacedObject:
+        """The test scene's target at its rest pose."""
+        return self.scene.objects[self.scene.object_index(self.scene.target) - 1]
+
+    @property
+    def demo_target(self) -> PlacedObject:
+        """The demo's object at its rest pose in the demo scene."""
+        return self.demo_scene.objects[self.demo_scene.object_index(self.demo.target) - 1]
+
+    @property
+    def same_object(self) -> bool:
+        """Whether demo and test grasp the same object instance (same category and mesh)."""
+        a, b = self.target.model, self.demo_target.model
+        return a.category == b.category and a.vertices.shape == b.vertices.shape and bool(np.array_equal(a.vertices, b.vertices))
 
 
 @dataclass(frozen=True)
@@ -36,6 +73,8 @@ class Method:
     description: str
     field: str
     """Name of a field kind in :data:`naf_bench.fields.registry.FIELDS`."""
+    uses_ground_truth: bool = False
+    """True only for a ceiling: the transfer stage then passes ``ground_truth=GroundTruth(...)`` to :meth:`transfer`."""
 
     def field_kind(self):
         from naf_bench.fields.registry import FIELDS
@@ -56,6 +95,12 @@ class Method:
 
         return transfer_grasp(hand, field, target_features, scene_points, cfg.optim, generator)
 
+    def restart(self, hand, result: OptimResult, index: int) -> OptimResult:
+        """``result`` with restart ``index`` as the one to execute (the select stage tries them lowest energy first)."""
+        from naf_bench.optim.transfer import select_restart
+
+        return select_restart(hand, result, index)
+
 
 METHODS: Registry[Method] = Registry("method")
 
@@ -63,3 +108,5 @@ METHODS: Registry[Method] = Registry("method")
 METHODS.register(Method("naf", "Neural Attention Field: attention decoder pre-trained self-supervised (the paper's method)", field="naf"))
 METHODS.register(Method("sparsedff", "SparseDFF: pruned per-view features refined by a cross-view MLP, IDW field (baseline)", field="sparsedff"))
 METHODS.register(Method("dff", "DFF: multi-view averaged features, inverse-distance-weighted field (baseline)", field="dff"))
+
+from naf_bench.methods import oracle as _oracle  # noqa: E402,F401  (registers "oracle")

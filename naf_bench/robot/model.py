@@ -158,6 +158,7 @@ def robot_attacher(cfg: RobotConfig = RobotConfig()) -> Callable[[mujoco.MjSpec]
 
 _INDEX = {name: i for i, name in enumerate(HAND_JOINTS)}
 _COUPLED_J1 = {j1: j0 for j1, j0 in COUPLED_JOINTS}
+_ACTUATED_INDEX = np.array([_INDEX[name] for name in ACTUATED_JOINTS])
 
 
 def hand_ctrl_from_joints(hand_qpos: np.ndarray) -> np.ndarray:
@@ -268,12 +269,19 @@ class RobotIndex:
             data.qpos[self.hand_qpos_adr] = joint_vector(hand_qpos, len(HAND_JOINTS), "hand joint vector")
             data.qvel[self.hand_dof_adr] = 0.0
 
-    def set_targets(self, data: mujoco.MjData, arm_qpos=None, hand_qpos=None) -> None:
-        """Set the position targets: arm actuators to ``arm_qpos`` (6), finger actuators from 22 hand joints."""
+    def set_targets(self, data: mujoco.MjData, arm_qpos=None, hand_qpos=None, hand_max_error_rad: float | None = None) -> None:
+        """Set the position targets: arm actuators to ``arm_qpos`` (6), finger actuators from 22 hand joints.
+
+        ``hand_max_error_rad``: bound on |target - angle| of each finger actuator's joint (rad), so that no finger
+        servo exerts more than kp x that (the grip-effort limit of the lift test's controller); None: no bound."""
         if arm_qpos is not None:
             data.ctrl[self.arm_actuator_ids] = joint_vector(arm_qpos, len(ARM_JOINTS), "arm joint vector")
         if hand_qpos is not None:
-            data.ctrl[self.hand_actuator_ids] = hand_ctrl_from_joints(joint_vector(hand_qpos, len(HAND_JOINTS), "hand joint vector"))
+            ctrl = hand_ctrl_from_joints(joint_vector(hand_qpos, len(HAND_JOINTS), "hand joint vector"))
+            if hand_max_error_rad is not None:
+                angle = data.qpos[self.hand_qpos_adr[_ACTUATED_INDEX]]
+                ctrl = np.clip(ctrl, angle - hand_max_error_rad, angle + hand_max_error_rad)
+            data.ctrl[self.hand_actuator_ids] = ctrl
 
     def arm_qpos(self, data: mujoco.MjData) -> np.ndarray:
         return data.qpos[self.arm_qpos_adr].copy()

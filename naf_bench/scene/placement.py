@@ -8,8 +8,12 @@ Three layouts (``layout`` in a task file; tasks/README.md documents every field)
   parts turned towards the arm, whose base is beyond the table's -x edge).
 - ``on_support``: a tool lying on a fixed box (role "support"), its handle
   overhanging the box's -x edge so the hand can close around it.
-- ``in_context``: the target among 3-6 distractors 10-30 cm away, every object
-  dropped from a uniformly random orientation (SO(3)).
+- ``in_context``: the target among 3-6 distractors 10-30 cm away. By default
+  (the paper's scenes) every object stands upright in its natural rest pose
+  (object frame z up): the target with a heading within a range, the
+  distractors with any heading, footprints not overlapping. The harder,
+  named variant (``*_toppled`` task files) drops every object from a
+  uniformly random orientation (SO(3)) instead.
 
 Every sampler takes an explicit numpy Generator; :meth:`Task.sample_scene`
 drops the objects in a private world (real MuJoCo physics, the task's
@@ -72,16 +76,23 @@ class SupportPlacement:
     """Least distance of the tool's centre of mass inside the box's -x edge (m)."""
 
 
+ORIENTATIONS = ("upright", "so3")
+"""How an in-context object is released: "upright" (object frame z up, a heading about z) or "so3" (uniformly random)."""
+
+
 @dataclass(frozen=True)
 class InContextPlacement:
-    """``layout = "in_context"``: the target among distractors, every object dropped from a random orientation."""
+    """``layout = "in_context"``: the target among distractors, upright (the paper) or toppled (random SO(3))."""
 
-    target_orientation: str = "so3"
-    """"so3": uniformly random; "yaw": upright with a yaw within ``yaw_nominal_deg +- yaw_range_deg``."""
+    target_orientation: str = "upright"
+    """"upright": object frame z up, heading (yaw) within ``yaw_nominal_deg +- yaw_range_deg``; "so3": uniformly
+    random (the toppled variant)."""
     yaw_nominal_deg: float = 0.0
-    """Nominal yaw when ``target_orientation = "yaw"`` (degrees)."""
+    """Nominal heading of the upright target about world z (degrees; 0 = object +x along world +x)."""
     yaw_range_deg: float = 30.0
-    """Yaw range when ``target_orientation = "yaw"`` (degrees)."""
+    """Heading drawn uniformly within nominal +- this (degrees; 180 = any heading)."""
+    distractor_orientation: str = "upright"
+    """"upright": object frame z up with a uniformly random heading; "so3": uniformly random."""
     position_jitter_m: float = 0.03
     """The target's x and y drawn within +- this of the table centre (m)."""
     distractor_categories: tuple[str, ...] = ("box", "can", "bottle", "mug", "ball", "block", "cone")
@@ -90,8 +101,8 @@ class InContextPlacement:
     """Least and most distractors (inclusive)."""
     distractor_distance_m: tuple[float, float] = (0.10, 0.30)
     """Horizontal distance of each distractor's drop point from the target's, drawn uniformly (m)."""
-    drop_height_m: tuple[float, float] = (0.01, 0.04)
-    """Height of each object's lowest point above the table when released (m)."""
+    drop_height_m: tuple[float, float] = (0.002, 0.01)
+    """Height of each object's lowest point above the table when released, drawn uniformly (m)."""
     min_exposed_fraction: float = 0.25
     """Least area fraction of each grasp part of the target visible straight up or from the arm's side
     after settling; drops that bury a part are redrawn."""
@@ -228,13 +239,18 @@ def _polygons_overlap(a: np.ndarray, b: np.ndarray, margin: float) -> bool:
     return True
 
 
+def _release_quat(orientation: str, yaw_nominal_deg: float, yaw_range_deg: float, rng: np.random.Generator) -> np.ndarray:
+    """Release orientation (w, x, y, z) drawn from ``rng``: "upright" turns the object frame about world z by a yaw
+    uniform in nominal +- range (deg); "so3" is uniformly random (the same draws as the scenes before upright ones)."""
+    if orientation == "so3":
+        return random_quat(rng)
+    return yaw_quat(np.radians(yaw_nominal_deg + rng.uniform(-yaw_range_deg, yaw_range_deg)))
+
+
 def _sample_in_context(task: SceneTask, rng: np.random.Generator) -> Scene:
     p: InContextPlacement = task.placement  # type: ignore[assignment]
     target = load_object(task.target_category, int(rng.choice(task.instances)))
-    if p.target_orientation == "so3":
-        t_quat = random_quat(rng)
-    else:
-        t_quat = yaw_quat(np.radians(p.yaw_nominal_deg + rng.uniform(-p.yaw_range_deg, p.yaw_range_deg)))
+    t_quat = _release_quat(p.target_orientation, p.yaw_nominal_deg, p.yaw_range_deg, rng)
     t_xy = rng.uniform(-p.position_jitter_m, p.position_jitter_m, size=2)
     placed = [PlacedObject(target, (float(t_xy[0]), float(t_xy[1]), _drop_z(target, t_quat, rng.uniform(*p.drop_height_m))),
                            tuple(t_quat), role="target")]
@@ -243,7 +259,7 @@ def _sample_in_context(task: SceneTask, rng: np.random.Generator) -> Scene:
     for k in range(n):
         cat = str(rng.choice(p.distractor_categories))
         model = load_object(cat, int(rng.choice(instances_of(cat))), name=f"{cat}_{k}")
-        quat = random_quat(rng)
+        quat = _release_quat(p.distractor_orientation, 0.0, 180.0, rng)
         for _ in range(60):
             dist = rng.uniform(*p.distractor_distance_m)
             azimuth = rng.uniform(0, 2 * np.pi)

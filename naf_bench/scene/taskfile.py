@@ -16,6 +16,7 @@ from naf_bench.objects.library import instances_of, part_labels_of
 from naf_bench.paths import TASKS_DIR
 from naf_bench.scene.placement import (
     LAYOUTS,
+    ORIENTATIONS,
     PLACEMENTS,
     InContextPlacement,
     SceneTask,
@@ -81,8 +82,10 @@ def _check_placement(path: Path, p) -> None:
             raise _fail(path, f"{sec}.support_size_m", f"expected extents in (0.02, 0.6] m, got {list(p.support_size_m)}")
         _check_range(path, f"{sec}.handle_overhang_m", p.handle_overhang_m)
     if isinstance(p, InContextPlacement):
-        if p.target_orientation not in ("so3", "yaw"):
-            raise _fail(path, f"{sec}.target_orientation", f"expected 'so3' or 'yaw', got {p.target_orientation!r}")
+        for name in ("target_orientation", "distractor_orientation"):
+            if getattr(p, name) not in ORIENTATIONS:
+                expected = " or ".join(repr(o) for o in ORIENTATIONS)
+                raise _fail(path, f"{sec}.{name}", f"expected {expected}, got {getattr(p, name)!r}")
         for cat in p.distractor_categories:
             if cat not in CATEGORIES or CATEGORIES.get(cat).kind != "distractor":
                 valid = [c for c in CATEGORIES.names() if CATEGORIES.get(c).kind == "distractor"]
@@ -106,12 +109,18 @@ def _describe_randomisation(layout: str, p) -> str:
                 f"yaw {p.yaw_nominal_deg:g} +- {p.yaw_range_deg:g} deg (0 = handle to -x); handle overhanging the box's -x edge by "
                 f"{p.handle_overhang_m[0] * 100:g}-{p.handle_overhang_m[1] * 100:g} cm (COM >= {p.com_margin_m * 100:g} cm inside); "
                 f"y within +- {p.position_jitter_m * 100:g} cm.")
-    orient = "uniform on SO(3)" if p.target_orientation == "so3" else f"yaw {p.yaw_nominal_deg:g} +- {p.yaw_range_deg:g} deg"
-    return (f"Target within +- {p.position_jitter_m * 100:g} cm of the centre, orientation {orient}; "
+
+    def orientation(kind: str, heading: str) -> str:
+        return "upright (object frame z up), " + heading if kind == "upright" else "toppled (uniform on SO(3))"
+
+    target = orientation(p.target_orientation, f"heading {p.yaw_nominal_deg:g} +- {p.yaw_range_deg:g} deg")
+    distractors = orientation(p.distractor_orientation, "any heading")
+    return (f"Target within +- {p.position_jitter_m * 100:g} cm of the centre, {target}; "
             f"{p.distractor_count[0]}-{p.distractor_count[1]} distractors ({', '.join(p.distractor_categories)}) "
-            f"{p.distractor_distance_m[0] * 100:g}-{p.distractor_distance_m[1] * 100:g} cm away, uniform on SO(3); all dropped "
-            f"from {p.drop_height_m[0] * 100:g}-{p.drop_height_m[1] * 100:g} cm and settled; redrawn unless >= "
-            f"{p.min_exposed_fraction * 100:g}% of each grasp part is visible from above or the arm's side.")
+            f"{p.distractor_distance_m[0] * 100:g}-{p.distractor_distance_m[1] * 100:g} cm away, {distractors}, footprints "
+            f"not overlapping; all released {p.drop_height_m[0] * 100:g}-{p.drop_height_m[1] * 100:g} cm above the table and "
+            f"settled; redrawn unless >= {p.min_exposed_fraction * 100:g}% of each grasp part is visible from above or the "
+            f"arm's side.")
 
 
 def load_task_file(path: str | Path) -> SceneTask:
