@@ -4,7 +4,6 @@ the transfer stage, the demo moved by the true pose on the same object, the synt
 import json
 
 import numpy as np
-import pytest
 import torch
 
 from naf_bench.config import BenchConfig, apply_overrides

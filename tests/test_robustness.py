@@ -1,6 +1,5 @@
 """Demo margins: the perturbation sampler, the robust choice of a demo, and the `naf-bench robustness` sweep."""
 
-import dataclasses
 import json
 
 import numpy as np
