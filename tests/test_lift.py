@@ -12,9 +12,10 @@ from naf_bench.lift.controller import CLOSE_DIRECTION
 from naf_bench.lift.protocol import OUTCOMES, Grasp, LiftTest
 from naf_bench.scene.tasks import scene_for
 
-DEMOS_AWAITING_RESYNTHESIS = {"monkey_back", "monkey_right_arm"}
+DEMOS_AWAITING_RESYNTHESIS = {"monkey_back"}
 """Demos found under the first controller (squeeze = 1.5 x every grasp joint) that the close-to-contact controller
-drops (docs/lift_test.md); strict xfail, so the test says when a re-synthesised demo passes again."""
+drops (docs/lift_test.md) and that `naf-bench make-demos` has not yet replaced (no candidate passed the lift test);
+strict xfail, so the test says when a re-synthesised demo passes again."""
 
 
 @pytest.fixture(scope="module")
