@@ -4,14 +4,12 @@ Defaults come from the dataclasses in :mod:`naf_bench.config` (what a trial
 computes; any field can be overridden with ``--set section.field=value``,
 ``naf-bench config`` lists them) and :class:`naf_bench.eval.options.RunOptions`
 (how trials run: the options shared by run, tables and ablate, built from that
-dataclass by :func:`run_options`). Bad input exits with status 2 and a message
+dataclass by :func:`naf_bench.cli_options.run_options`). Bad input exits with status 2 and a message
 naming what is allowed.
 """
 
 from __future__ import annotations
 
-import functools
-import inspect
 import os
 import sys
 from pathlib import Path
@@ -20,6 +18,7 @@ from typing import List, Optional
 import typer
 
 from naf_bench.errors import NafBenchError
+from naf_bench.cli_options import run_options
 from naf_bench.eval.options import RunOptions
 
 app = typer.Typer(
@@ -29,47 +28,6 @@ app = typer.Typer(
 )
 
 SetOption = typer.Option(None, "--set", help="Override a config field: section.field=value (see `naf-bench config`).")
-
-_RUN_OPTION_FLAGS = {"backbone": "--backbone", "device": "--device", "workers": "--workers", "threads": "--threads",
-                     "plugins": "--plugin", "overrides": "--set"}
-"""The flag of each :class:`RunOptions` field (repeatable for the tuple fields)."""
-
-
-def run_options(*names: str):
-    """Decorator: give a command the :class:`RunOptions` fields ``names`` as options (defaults and help from the
-    dataclass) and call it with ``options=RunOptions(...)`` after :meth:`RunOptions.apply`."""
-    from naf_bench.config import field_docs
-
-    docs, defaults = field_docs(RunOptions), RunOptions()
-
-    def decorate(command):
-        signature = inspect.signature(command)
-        own = [p for p in signature.parameters.values() if p.name != "options"]
-        added = []
-        for name in names:
-            default = getattr(defaults, name)
-            if isinstance(default, tuple):
-                annotation, default = Optional[List[str]], None
-            else:
-                annotation = Optional[str] if default is None else type(default)
-            added.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, annotation=annotation,
-                                           default=typer.Option(default, _RUN_OPTION_FLAGS[name], help=docs[name].replace("``", "`"))))
-
-        @functools.wraps(command)
-        def wrapper(**kwargs):
-            values = {name: kwargs.pop(name) for name in names}
-            for name in ("plugins", "overrides"):
-                if name in values:
-                    values[name] = tuple(values[name] or ())
-            options = RunOptions(**values)
-            options.apply()
-            return command(options=options, **kwargs)
-
-        wrapper.__signature__ = signature.replace(parameters=own + added)
-        return wrapper
-
-    return decorate
-
 
 def _config(overrides: Optional[List[str]]):
     return RunOptions(overrides=tuple(overrides or ())).config()
