@@ -63,3 +63,10 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int, rng: np.rand
     s = np.sqrt(r1)
     weights = np.stack([1 - s, s * (1 - r2), s * r2], axis=1)
     return (tri[face] * weights[:, :, None]).sum(axis=1), face
+
+
+def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit normals (F, 3) of a triangle mesh's faces, by the right-hand rule (outward on the project's meshes)."""
+    tri = np.asarray(vertices, dtype=np.float64)[faces]
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-15)

@@ -12,10 +12,6 @@ from naf_bench.lift.controller import CLOSE_DIRECTION
 from naf_bench.lift.protocol import OUTCOMES, Grasp, LiftTest
 from naf_bench.scene.tasks import scene_for
 
-DEMOS_AWAITING_RESYNTHESIS = {"monkey_back"}
-"""Demos found under the first controller (squeeze = 1.5 x every grasp joint) that the close-to-contact controller
-drops (docs/lift_test.md) and that `naf-bench make-demos` has not yet replaced (no candidate passed the lift test);
-strict xfail, so the test says when a re-synthesised demo passes again."""
 
 
 @pytest.fixture(scope="module")
@@ -193,8 +189,7 @@ def _demo_names():
     return [d.name for d in load_experiments().demos]
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason="synthesised under the first controller"))
-                                  if n in DEMOS_AWAITING_RESYNTHESIS else n for n in _demo_names()], ids=_demo_names())
+@pytest.mark.parametrize("name", _demo_names())
 def test_every_committed_demo_lifts_in_its_own_scene(name):
     from naf_bench.eval.demos import replay_demo
 

@@ -13,7 +13,7 @@ from naf_bench.lift.protocol import OUTCOMES
 from naf_bench.methods import METHODS, GroundTruth
 from naf_bench.scene.tasks import scene_for
 
-CHEAP = ["optim.steps=4", "optim.restarts=2", "synthesis.steps=4", "synthesis.restarts=3"]
+CHEAP = ["optim.steps=4", "optim.restarts=2", "synthesis.steps=4", "synthesis.restarts=3", "synthesis.oracle_rounds=2"]
 
 
 def _truth(demo_name: str, test_task: str, seed: int) -> GroundTruth:
@@ -65,7 +65,7 @@ def test_cross_object_oracle_synthesises_on_the_test_objects_part_reproducibly()
     hand = hand_model_for(cfg)
     first = oracle.transfer(hand, None, None, None, cfg, torch.Generator().manual_seed(1), ground_truth=truth)
     again = oracle.transfer(hand, None, None, None, cfg, torch.Generator().manual_seed(1), ground_truth=truth)
-    assert len(first.restart_energies) == cfg.synthesis.restarts == len(first.candidates)
+    assert len(first.restart_energies) == cfg.synthesis.oracle_rounds * cfg.synthesis.restarts == len(first.candidates)
     assert first.energy == min(first.restart_energies) and first.restart_energies == again.restart_energies
     assert torch.equal(first.restart_params, again.restart_params)
     for k, cand in enumerate(first.candidates):

@@ -1,15 +1,28 @@
-"""The numbers in the READMEs come from the tables, and the tables from the committed records."""
+"""The numbers in the READMEs come from the tables, and the tables from the committed records.
 
+The committed-results checks read ``results/`` and the READMEs under the project root, or under
+``$NAF_BENCH_CHECK_ROOT`` if set (a copy of a consistent results folder, e.g. one extracted with
+``git archive HEAD results README.md``).
+"""
+
+import os
 import shutil
+from pathlib import Path
 
 import pytest
 
 from naf_bench.eval.experiments import load_experiments
-from naf_bench.eval.readme_blocks import block_bodies, readme_blocks, refresh_blocks, replace_blocks
+from naf_bench.eval.readme_blocks import (
+    block_bodies,
+    readme_blocks,
+    refresh_blocks,
+    replace_blocks,
+)
 from naf_bench.eval.tables import write_tables
 from naf_bench.paths import PROJECT_ROOT
 
-RESULTS = PROJECT_ROOT / "results"
+ROOT = Path(os.environ.get("NAF_BENCH_CHECK_ROOT", PROJECT_ROOT))
+RESULTS = ROOT / "results"
 
 
 def test_replace_blocks_changes_only_the_text_between_markers():
@@ -37,17 +50,24 @@ def test_summary_all_block_keeps_only_the_all_rows(tmp_path):
 
 @pytest.mark.parametrize("readme", ["README.md", "results/README.md"])
 def test_committed_readme_blocks_equal_the_committed_tables(readme):
-    bodies = block_bodies((PROJECT_ROOT / readme).read_text())
+    bodies = block_bodies((ROOT / readme).read_text())
     expected = readme_blocks(RESULTS)
     assert bodies, f"{readme} has no generated blocks"
     for name, body in bodies.items():
+        assert name in expected, f"{readme}: block {name!r} has no source table in results/tables"
         assert body == expected[name], f"{readme}: block {name!r} differs from results/tables (run `naf-bench tables --rebuild-only`)"
 
 
+def test_results_readme_has_the_summary_and_comparison_blocks():
+    assert {"summary", "comparison"} <= set(block_bodies((RESULTS / "README.md").read_text()))
+
+
 def test_committed_tables_are_rebuilt_identically_from_the_committed_records(tmp_path):
+    """Every table `naf-bench tables` writes (per table .md/.tex, summary, comparison) is committed and up to date."""
     shutil.copytree(RESULTS / "records", tmp_path / "records")
     write_tables(load_experiments(), tmp_path)
-    for table in sorted((RESULTS / "tables").glob("*.md")):
-        if table.name == "ablation.md":  # made by `naf-bench ablate` from results/ablation/records
-            continue
-        assert (tmp_path / "tables" / table.name).read_text() == table.read_text(), f"{table.name} is stale"
+    rebuilt = sorted(p.name for p in (tmp_path / "tables").iterdir())
+    committed = sorted(p.name for p in (RESULTS / "tables").iterdir() if p.name != "ablation.md")  # ablation: `naf-bench ablate`
+    assert "comparison.md" in rebuilt and committed == rebuilt, "results/tables differs in its files (run `naf-bench tables --rebuild-only`)"
+    for name in rebuilt:
+        assert (tmp_path / "tables" / name).read_text() == (RESULTS / "tables" / name).read_text(), f"{name} is stale"

@@ -129,12 +129,14 @@ def test_sweep_counts_add_up_and_the_figure_and_json_are_written(tmp_path):
     assert (out / "primitives_cylinder.png").stat().st_size > 10000
 
 
-def test_bad_input_exits_2_naming_the_demos_and_writes_nothing(tmp_path, capsys):
+def test_the_summary_covers_every_demo_swept_into_the_folder(tmp_path):
     from naf_bench.cli import main
 
-    out = tmp_path / "never"
-    assert main(["robustness", "--demo", "no_such_demo", "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert "no_such_demo" in err and "all" in err and "primitives_cylinder" in err
-    assert main(["robustness", "--demo", "primitives_cylinder", "--perturbations", "0", "--out", str(out)]) == 2
-    assert not out.exists()
+    out = tmp_path / "rob"
+    assert main(["robustness", "--demo", "primitives_cylinder", "--perturbations", "1", "--out", str(out)]) == 0
+    earlier = json.loads((out / "primitives_cylinder.json").read_text()) | {"demo": "horse_back"}
+    (out / "horse_back.json").write_text(json.dumps(earlier))  # as if swept by an earlier run
+    assert main(["robustness", "--demo", "primitives_cylinder", "--perturbations", "1", "--out", str(out)]) == 0
+    summary = (out / "summary.md").read_text()
+    assert "| horse_back |" in summary and "| primitives_cylinder |" in summary
+    assert (out / "summary.png").stat().st_size > 10000

@@ -8,6 +8,7 @@ import pytest
 from naf_bench.cli import main
 from naf_bench.config import WorldConfig, CameraConfig
 from naf_bench.errors import NafBenchError
+from naf_bench.geometry import quat_to_mat
 from naf_bench.objects.library import load_object
 from naf_bench.objects.parts import part_id
 from naf_bench.scene.placement import SceneTask
@@ -190,6 +191,61 @@ def test_in_context_drop_footprints_do_not_overlap(name):
                 assert not _polygons_overlap(outlines[i], outlines[j], 0.0), (seed, drawn.objects[i].model.name, drawn.objects[j].model.name)
 
 
+@pytest.mark.parametrize("name", _paper_in_context_tasks())
+def test_paper_scene_distractors_leave_room_for_the_hand_and_the_arms_side_clear(name):
+    """Drawn scenes keep every distractor's footprint target_clearance_m from the target's and its drop point out of
+    the arm's side (world -x, +- arm_side_clear_deg as seen from the target)."""
+    from naf_bench.scene.placement import _footprint, _polygons_overlap
+
+    p = TASKS.get(name).placement
+    assert p.target_clearance_m >= 0.05 and p.arm_side_clear_deg >= 45.0
+    for seed in range(5):
+        drawn = TASKS.get(name).draw_scene(np.random.default_rng(seed))
+        target = next(o for o in drawn.objects if o.role == "target")
+        outline = _footprint(target.model, np.asarray(target.quat), target.pos[:2])
+        for o in drawn.objects:
+            if o.role != "distractor":
+                continue
+            offset = np.asarray(o.pos[:2]) - np.asarray(target.pos[:2])
+            from_arm_side = np.degrees(np.arccos(np.clip(-offset[0] / np.linalg.norm(offset), -1.0, 1.0)))
+            assert from_arm_side >= p.arm_side_clear_deg - 1e-6, (seed, o.model.name, from_arm_side)
+            near = _polygons_overlap(outline, _footprint(o.model, np.asarray(o.quat), o.pos[:2]), p.target_clearance_m - 1e-4)
+            assert not near, (seed, o.model.name)
+
+
+def test_monkey_scene_distractors_stay_out_of_both_demo_hands_way():
+    """Every distractor of monkey_in_context keeps hand_clearance_m from each monkey demo's palm-to-forearm axis,
+    moved with the drawn target, wherever the axis runs below the distractor's top."""
+    from naf_bench.scene.placement import _footprint, _polygon_distance, hand_axes
+
+    p = TASKS.get("monkey_in_context").placement
+    assert set(p.clear_of_demo_grasps) == {"monkey_right_arm", "monkey_back"}
+    for seed in range(5):
+        drawn = TASKS.get("monkey_in_context").draw_scene(np.random.default_rng(seed))
+        target = next(o for o in drawn.objects if o.role == "target")
+        lowest = (target.model.vertices @ quat_to_mat(np.asarray(target.quat)).T)[:, 2].min()
+        axes = hand_axes(p.clear_of_demo_grasps, target.quat, (target.pos[0], target.pos[1], -lowest))
+        assert all(len(axis) == 21 and np.linalg.norm(axis[-1] - axis[0]) > 0.39 for axis in axes)
+        for o in drawn.objects:
+            if o.role != "distractor":
+                continue
+            heights = (o.model.vertices @ quat_to_mat(np.asarray(o.quat)).T)[:, 2]
+            outline = _footprint(o.model, np.asarray(o.quat), o.pos[:2])
+            for axis in axes:
+                low = axis[axis[:, 2] - p.hand_clearance_m < heights.max() - heights.min()]
+                if len(low):
+                    assert _polygon_distance(low[:, :2], outline).min() >= p.hand_clearance_m, (seed, o.model.name)
+
+
+def test_polygon_distance_is_zero_inside_and_the_edge_distance_outside():
+    from naf_bench.scene.placement import _polygon_distance
+
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    got = _polygon_distance(np.array([[0.5, 0.5], [1.5, 0.5], [2.0, 2.0], [-0.3, 0.2]]), square)
+    assert np.allclose(got, [0.0, 0.5, np.sqrt(2.0), 0.3])
+    assert np.allclose(_polygon_distance(np.array([[1.5, 0.5]]), square[::-1]), [0.5])  # either winding
+
+
 def test_the_toppled_variants_topple_and_stay_out_of_the_paper_tables():
     from naf_bench.eval.experiments import load_experiments
 
@@ -258,6 +314,8 @@ BAD = [
      "field 'randomisation.distractor_distance_m': expected [min, max] with 0.0 <= min <= max, got [0.3, 0.1]"),
     ("bad-orientation", GOOD.replace('layout = "single"', 'layout = "in_context"').replace("yaw_range_deg = 30.0", 'target_orientation = "yaw"'),
      "field 'randomisation.target_orientation': expected 'upright' or 'so3', got 'yaw'"),
+    ("bad-clearance", GOOD.replace('layout = "single"', 'layout = "in_context"').replace("yaw_range_deg = 30.0", "target_clearance_m = -0.1"),
+     "field 'randomisation.target_clearance_m': expected 0..0.2, got -0.1"),
     ("bad-fraction", GOOD.replace('layout = "single"', 'layout = "in_context"').replace("yaw_range_deg = 30.0", "min_exposed_fraction = 1.5"),
      "field 'randomisation.min_exposed_fraction': expected 0..1, got 1.5"),
 ]

@@ -158,7 +158,7 @@ def test_tables_are_rebuilt_from_records_alone(tmp_path):
     assert "2/3 [0.21, 0.94]" in scene_md and "10/10" in scene_md and "not run" in scene_md
     assert "dropped 1" in scene_md and "backbone: synthetic (3)" in scene_md
     assert {p.name for p in paths} == {"scene.md", "scene.tex", "object.md", "object.tex", "functional.md", "functional.tex",
-                                       "summary.md", "outcomes.png"}
+                                       "summary.md", "comparison.md", "outcomes.png"}
     summary = (tmp_path / "tables" / "summary.md").read_text()
     # one row's paper count out of 10; outcome columns: slipped, dropped (1), missed, wrong_part, ...
     assert f"| scene | NAF | 2/3 [0.21, 0.94] | 2/3 | {row.paper['naf']}/10 | 0 | 1 | 0 |" in summary
@@ -236,6 +236,47 @@ def test_the_lowest_energy_reachable_restart_is_executed(contexts):
     # nothing reachable: the lowest-energy restart stays, every restart was tried
     chosen, checked = choose_reachable(hand, opt, _FakeReach([]))
     assert chosen.best_restart == 1 and [c["restart"] for c in checked] == [1, 2, 0]
+
+
+class _FakeLift(_FakeReach):
+    """Also stands in for the lift test itself: the outcome of each palm x."""
+
+    def __init__(self, reachable_x, outcomes):
+        super().__init__(reachable_x)
+        self.outcomes = {round(x, 3): o for x, o in outcomes.items()}
+        self.lifted = []
+
+    def run(self, grasp):
+        self.lifted.append(round(float(grasp.position[0]), 3))
+        return type("R", (), {"outcome": self.outcomes[self.lifted[-1]]})()
+
+
+def test_a_ceiling_that_selects_by_lift_executes_the_first_reachable_restart_that_lifts(contexts):
+    from naf_bench.eval.stages import choose_reachable
+
+    hand = contexts["dff"].hand
+    opt = _three_restarts(hand)  # energies: restart 1 < 2 < 0 (palm x 0.2, 0.3, 0.1)
+    xs = {k: round(float(opt.restart_params[k, 0]), 3) for k in range(3)}
+    everything = list(xs.values())
+    # lowest energy reachable but dropped; the next one lifts; the third is never tried
+    test = _FakeLift(everything, {xs[1]: "dropped", xs[2]: "success", xs[0]: "success"})
+    chosen, checked = choose_reachable(hand, opt, test, screen_by_lift=True)
+    assert chosen.best_restart == 2 and test.lifted == [xs[1], xs[2]]
+    assert [c.get("outcome") for c in checked] == ["dropped", "success"]
+    # none lifts: the lowest-energy reachable one is executed, every reachable one was lift-tested
+    test = _FakeLift([xs[2], xs[0]], {x: "dropped" for x in everything})
+    chosen, checked = choose_reachable(hand, opt, test, screen_by_lift=True)
+    assert chosen.best_restart == 2 and test.lifted == [xs[2], xs[0]]
+    # methods never lift-test in the select stage
+    test = _FakeLift(everything, {x: "success" for x in everything})
+    chosen, _ = choose_reachable(hand, opt, test)
+    assert chosen.best_restart == 1 and test.lifted == []
+
+
+def test_only_the_oracle_selects_by_lift():
+    from naf_bench.methods import METHODS
+
+    assert [m for m in METHODS.names() if METHODS.get(m).selects_by_lift] == ["oracle"]
 
 
 def test_trial_records_which_restart_was_executed(seed0_records):

@@ -11,6 +11,7 @@ its lift, its perturbation success rate and its on-part contact share.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass
@@ -27,13 +28,11 @@ from naf_bench.eval.records import software_versions
 from naf_bench.eval.robustness import PerturbedRuns, RunGrasp, margin_perturbations, run_perturbed
 from naf_bench.paths import DEMOS_DIR
 from naf_bench.io import atomic_write_bytes, atomic_write_json, atomic_write_png
-from naf_bench.objects.parts import PART_NAMES
-from naf_bench.geometry import sample_surface
 from naf_bench.lift.protocol import Grasp, LiftResult, LiftTest
-from naf_bench.scene.settle import object_surface_world
 from naf_bench.scene.tasks import TASKS, scene_for
 from naf_bench.scene.world import Scene
 from naf_bench.optim.config import SynthesisConfig
+from naf_bench.optim.synthesis import SynthesisSurface
 
 DEMO_DIR = DEMOS_DIR
 
@@ -75,21 +74,6 @@ def _target_name(spec: DemoSpec, scene: Scene) -> str:
     if target is None:
         raise NafBenchError(f"demo {spec.name!r}: task {spec.task!r} has no target object; set `target` in its [[demo]] entry")
     return target
-
-
-def _surface_points(lift: LiftTest, target: str, parts: tuple[str, ...], rng: np.random.Generator):
-    """Points on the target part(s) and on every object's surface (for penetration), world frame."""
-    verts, faces, ids = object_surface_world(lift.world, target)
-    wanted = np.isin(ids, [PART_NAMES.index(p) for p in parts])
-    if not wanted.any():
-        raise NafBenchError(f"object {target!r} has no part {', '.join(parts)}")
-    part_pts, _ = sample_surface(verts, faces[wanted], 3000, rng)
-    all_pts = [sample_surface(verts, faces, 3000, rng)[0]]
-    for placed in lift.scene.objects:
-        if placed.model.name != target:
-            v, f, _ = object_surface_world(lift.world, placed.model.name)
-            all_pts.append(sample_surface(v, f, 1500, rng)[0])
-    return part_pts, np.concatenate(all_pts)
 
 
 @dataclass(frozen=True)
@@ -163,14 +147,14 @@ def select_most_robust(candidates: Iterable[Candidate], run: RunGrasp, syn_cfg: 
     return Selection(chosen, chosen_lift, chosen_runs, compared, tried)
 
 
-def _synthesised_candidates(hand, part_pts, all_pts, syn_cfg: SynthesisConfig, generator: torch.Generator,
+def _synthesised_candidates(hand, surface, syn_cfg: SynthesisConfig, generator: torch.Generator,
                             log: Callable[[str], None]) -> Iterator[Candidate]:
     """Rounds of optimised hands, the ``candidates_per_round`` lowest-energy ones of each, optimised only when needed."""
     from naf_bench.optim.synthesis import synthesise_candidates
 
     for round_index in range(syn_cfg.rounds):
         t0 = time.perf_counter()
-        optimised = synthesise_candidates(hand, part_pts, all_pts, syn_cfg, generator)
+        optimised = synthesise_candidates(hand, surface, syn_cfg, generator)
         log(f"  round {round_index + 1}: optimised {len(optimised)} hands in {time.perf_counter() - t0:.1f} s")
         for k, cand in enumerate(optimised[: syn_cfg.candidates_per_round]):
             yield Candidate(Grasp(cand.position, cand.rotation, cand.joints),
@@ -187,10 +171,13 @@ def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None]
     target = _target_name(spec, scene)
     lift = LiftTest(scene, target, spec.target_parts, cfg)
     rng = np.random.default_rng(spec.seed)
-    part_pts, all_pts = _surface_points(lift, target, spec.target_parts, rng)
+    try:
+        surface = SynthesisSurface.sample(scene, target, spec.target_parts, rng)
+    except ValueError as err:
+        raise NafBenchError(f"demo {spec.name!r}: {err}") from None
     hand = hand_model_for(cfg)
     generator = torch.Generator().manual_seed(spec.seed)
-    candidates = _synthesised_candidates(hand, part_pts, all_pts, syn_cfg, generator, log)
+    candidates = _synthesised_candidates(hand, surface, syn_cfg, generator, log)
     sel = select_most_robust(candidates, lift.run, syn_cfg, log)
     if sel.chosen is None:
         return None, lift
@@ -206,7 +193,8 @@ def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None]
         "robustness": {"perturbation_seed": syn_cfg.perturbation_seed, "per_kind": syn_cfg.robust_perturbations,
                        "offset_m": syn_cfg.robust_offset_m, "angle_deg": syn_cfg.robust_angle_deg,
                        **sel.robustness.summary()},
-        "synthesis": {**sel.chosen.info, "outcomes_tried": sel.tried, "compared": sel.compared},
+        "synthesis": {**sel.chosen.info, "outcomes_tried": sel.tried, "compared": sel.compared,
+                      "settings": dataclasses.asdict(syn_cfg)},
         "lift": sel.lift.to_dict(),
         "versions": software_versions(),
     }

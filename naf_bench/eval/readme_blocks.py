@@ -22,6 +22,7 @@ from naf_bench.io import atomic_write_bytes
 BLOCK_SOURCES = {
     "summary": ("summary.md", None),
     "summary-all": ("summary.md", "| all |"),
+    "comparison": ("comparison.md", None),
     "ablation": ("ablation.md", None),
 }
 """Block name -> (table file under ``tables/``, row filter: keep only rows starting with it, or None for all)."""
@@ -55,13 +56,13 @@ def readme_blocks(results: Path) -> dict[str, str]:
 
 
 def _pattern(name: str) -> re.Pattern:
-    return re.compile(rf"(<!-- {re.escape(name)}:begin[^>]*-->\n)(.*?)(<!-- {re.escape(name)}:end -->)", re.S)
+    return re.compile(rf"(<!-- {re.escape(name)}:begin[^>]*-->\n)(.*?)(<!-- {re.escape(name)}:end -->)", re.DOTALL)
 
 
 def replace_blocks(text: str, blocks: dict[str, str]) -> str:
     """``text`` with the body of every block it has (of ``blocks``) replaced; others untouched."""
     for name, body in blocks.items():
-        text = _pattern(name).sub(lambda m: m.group(1) + body.rstrip("\n") + "\n" + m.group(3), text)
+        text = _pattern(name).sub(lambda m, body=body: m.group(1) + body.rstrip("\n") + "\n" + m.group(3), text)
     return text
 
 

@@ -17,6 +17,7 @@ intervals).
 
 from __future__ import annotations
 
+import json
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -240,8 +241,9 @@ def demo_names(requested: str) -> list[str]:
 
 def write_robustness(names: Sequence[str], cfg: BenchConfig, count: int, out: Path,
                      log: Callable[[str], None] = print) -> list[Path]:
-    """Sweep each demo and write ``<demo>.json`` and ``<demo>.png`` in ``out`` (with several demos also
-    ``summary.png`` and ``summary.md``); the paths written. Every demo file is loaded before anything runs."""
+    """Sweep each demo and write ``<demo>.json`` and ``<demo>.png`` in ``out``, then ``summary.png`` and
+    ``summary.md`` over every demo swept there (this run's and earlier ones', in experiments-file order); the paths
+    written. Every demo file is loaded before anything runs."""
     from naf_bench.eval.demos import load_demo
     from naf_bench.io import atomic_write_bytes, atomic_write_json, ensure_writable_dir
 
@@ -250,15 +252,13 @@ def write_robustness(names: Sequence[str], cfg: BenchConfig, count: int, out: Pa
     for name in names:
         load_demo(name)  # a missing or malformed demo file is bad input
     out = ensure_writable_dir(out)
-    written, sweeps = [], []
+    written = []
     for name in names:
         sweep = demo_sweep(name, cfg, count, log)
-        sweeps.append(sweep)
         atomic_write_json(out / f"{name}.json", sweep)
         atomic_write_bytes(out / f"{name}.png", sweep_figure([sweep], f"demo {name}: lift-test success under palm perturbations"))
         written += [out / f"{name}.json", out / f"{name}.png"]
-    if len(sweeps) > 1:
-        atomic_write_bytes(out / "summary.png", sweep_figure(sweeps, "every demo: lift-test success under palm perturbations"))
-        atomic_write_bytes(out / "summary.md", summary_markdown(sweeps).encode())
-        written += [out / "summary.png", out / "summary.md"]
-    return written
+    every = [json.loads((out / f"{name}.json").read_text()) for name in demo_names("all") if (out / f"{name}.json").exists()]
+    atomic_write_bytes(out / "summary.png", sweep_figure(every, "every demo: lift-test success under palm perturbations"))
+    atomic_write_bytes(out / "summary.md", summary_markdown(every).encode())
+    return written + [out / "summary.png", out / "summary.md"]

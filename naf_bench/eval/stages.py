@@ -200,7 +200,8 @@ def ground_truth(sensed: SensedScene, ctx: RowContext):
 
 def select(transferred: TransferredGrasp, sensed: SensedScene, ctx: RowContext) -> SelectedGrasp:
     """Set up the lift test in the sensed scene and, with ``optim.reachable_restart``, pick the lowest-energy
-    restart the arm reaches (:meth:`naf_bench.lift.protocol.LiftTest.reachability`)."""
+    restart the arm reaches (:meth:`naf_bench.lift.protocol.LiftTest.reachability`). A method with
+    ``selects_by_lift`` (the oracle) gets the first reachable restart that the lift test lifts."""
     from naf_bench.lift.protocol import LiftTest
 
     t0 = time.perf_counter()
@@ -208,7 +209,8 @@ def select(transferred: TransferredGrasp, sensed: SensedScene, ctx: RowContext) 
     test = LiftTest(scene, scene.target, ctx.demo.target_parts, ctx.cfg)
     result, checked = transferred.result, None
     if ctx.cfg.optim.reachable_restart:
-        result, checked = choose_reachable(ctx.hand, transferred.result, test, getattr(ctx.method, "restart", None))
+        result, checked = choose_reachable(ctx.hand, transferred.result, test, getattr(ctx.method, "restart", None),
+                                           screen_by_lift=getattr(ctx.method, "selects_by_lift", False))
     return SelectedGrasp(result, transferred.result.best_restart, checked, test, time.perf_counter() - t0)
 
 
@@ -267,25 +269,34 @@ def record(ctx: RowContext, featured: FeaturedScene, scene_field: SceneField, tr
 # -- helpers of the stages -------------------------------------------------------------------
 
 
-def choose_reachable(hand, opt, test, restart=None) -> tuple[object, list[dict]]:
+def choose_reachable(hand, opt, test, restart=None, screen_by_lift: bool = False) -> tuple[object, list[dict]]:
     """The lowest-energy restart whose poses the arm reaches (``optim.reachable_restart``), and what was checked.
 
     Restarts are tried lowest energy first and the first reachable one wins; if none is, the lowest-energy restart
     stays the winner (and the lift test will record it as unreachable). ``restart(hand, opt, index)`` makes restart
     ``index`` the winner (default :func:`naf_bench.optim.transfer.select_restart`; a method may keep exact grasps).
+    With ``screen_by_lift`` (a ceiling only) every reachable restart is also lift-tested, and the first that succeeds
+    wins; if none does, the first reachable one. Each check then records the ``outcome`` too.
     """
     from naf_bench.lift.protocol import Grasp, reachable
     from naf_bench.optim.transfer import restarts_by_energy, select_restart
 
     restart = select_restart if restart is None else restart
-    checked = []
+    checked, first_reachable = [], None
     for index in restarts_by_energy(opt):
         candidate = restart(hand, opt, index)
-        reasons = test.reachability(Grasp(candidate.position, candidate.rotation, candidate.joints))
+        grasp = Grasp(candidate.position, candidate.rotation, candidate.joints)
+        reasons = test.reachability(grasp)
         checked.append({"restart": index, "energy": candidate.energy, "reachability": reasons})
-        if reachable(reasons):
+        if not reachable(reasons):
+            continue
+        if not screen_by_lift:
             return candidate, checked
-    return opt, checked
+        first_reachable = candidate if first_reachable is None else first_reachable
+        checked[-1]["outcome"] = outcome = test.run(grasp).outcome
+        if outcome == "success":
+            return candidate, checked
+    return (first_reachable if first_reachable is not None else opt), checked
 
 
 def target_part_distance(hand: HandModel, target_parts, featured: FeaturedScene, opt: OptimResult) -> float | None:

@@ -2,8 +2,10 @@
 
 ``results/tables/<table>.md`` and ``.tex`` hold, for each row, each method's
 successes out of its trials with a Wilson 95% interval, the paper's
-real-robot count beside it, and the backbone, seeds and versions that
-produced the records. Nothing here runs a trial.
+real-robot count beside it (none for the oracle, which the paper does not
+have), and the backbone, seeds and versions that produced the records;
+``comparison.md`` (:mod:`naf_bench.eval.comparison`) sets each method
+against its row's ceiling and the paper. Nothing here runs a trial.
 """
 
 from __future__ import annotations
@@ -13,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from naf_bench.eval.comparison import comparison_markdown, count, rate_cell
 from naf_bench.eval.experiments import TABLES, Experiments
-from naf_bench.eval.metrics import wilson_interval
 from naf_bench.eval.readme_blocks import refresh_readmes
 from naf_bench.eval.records import load_records
 from naf_bench.io import atomic_write_bytes
@@ -25,17 +27,19 @@ METHOD_LABEL = {"naf": "NAF", "sparsedff": "SparseDFF", "dff": "DFF", "oracle": 
 
 
 def paper_cell(row, method: str) -> str:
-    """The paper's real-robot count of ``method`` on ``row`` ("k/10"), or "-" where the paper has none (the oracle)."""
+    """The paper's real-robot count of ``method`` on ``row`` ("k/10"), or "-" where the paper has none."""
     return f"{row.paper[method]}/10" if method in row.paper else "-"
 
 
+def _with_paper(method: str) -> bool:
+    """Whether the per-table files give ``method`` a paper column: every method but the oracle (the paper has none)."""
+    return method != "oracle"
+
+
 def _cell(records: list[dict]) -> tuple[int, int, str]:
-    n = len(records)
-    k = sum(1 for r in records if r.get("success"))
-    if n == 0:
-        return 0, 0, "not run"
-    lo, hi = wilson_interval(k, n)
-    return k, n, f"{k}/{n} [{lo:.2f}, {hi:.2f}]"
+    """(successes, trials, "k/n [Wilson 95%]" or "not run")."""
+    k, n = count(records)
+    return k, n, rate_cell((k, n))
 
 
 def group_records(records: list[dict]) -> dict[tuple[str, str], list[dict]]:
@@ -83,12 +87,15 @@ def markdown_table(experiments: Experiments, table: str, groups, records: list[d
              "Each cell: successes / trials [Wilson 95% interval] in naf-bench; *paper* = the paper's real-robot count out of 10.",
              "The oracle is each row's ceiling, not a method: it uses the ground-truth object pose (DESIGN.md section 4).",
              "",
-             "| pre-train | demo | test | " + " | ".join(f"{METHOD_LABEL[m]} (ours) | {METHOD_LABEL[m]} (paper)" for m in METHOD_ORDER) + " |",
-             "|---|---|---|" + "---|---|" * len(METHOD_ORDER)]
+             "| pre-train | demo | test | "
+             + " | ".join(f"{METHOD_LABEL[m]} (ours)" + (f" | {METHOD_LABEL[m]} (paper)" if _with_paper(m) else "")
+                          for m in METHOD_ORDER) + " |",
+             "|---|---|---|" + "".join("---|---|" if _with_paper(m) else "---|" for m in METHOD_ORDER)]
     for entry in table_rows(experiments, table, groups):
         row = entry["row"]
         pre = ", ".join(str(r) for r in row.pretrain)
-        cells = " | ".join(f"{entry['cells'][m][2]} | {paper_cell(row, m)}" for m in METHOD_ORDER)
+        cells = " | ".join(f"{entry['cells'][m][2]} | {paper_cell(row, m)}" if _with_paper(m) else entry["cells"][m][2]
+                           for m in METHOD_ORDER)
         lines.append(f"| {pre} | {row.demo} | {row.test} | {cells} |")
     mine = [r for r in records if any(r["row"] == row.name for row in experiments.rows if row.table == table)]
     outcomes = Counter((r["method"], r["outcome"]) for r in mine)
@@ -107,14 +114,19 @@ def latex_table(experiments: Experiments, table: str, groups) -> str:
     def esc(s: str) -> str:
         return s.replace("_", r"\_").replace("->", r"$\to$")
 
-    cols = "lll" + "rr" * len(METHOD_ORDER)
+    def count(entry, m: str) -> str:
+        k, n, _ = entry["cells"][m]
+        return f"{k}/{n} & {paper_cell(entry['row'], m)}" if _with_paper(m) else f"{k}/{n}"
+
+    cols = "lll" + "".join("rr" if _with_paper(m) else "r" for m in METHOD_ORDER)
     lines = [r"\begin{tabular}{" + cols + "}", r"\toprule",
-             "Pre-train & Demo & Test & " + " & ".join(f"{METHOD_LABEL[m]} & paper" for m in METHOD_ORDER) + r" \\",
+             "Pre-train & Demo & Test & "
+             + " & ".join(f"{METHOD_LABEL[m]} & paper" if _with_paper(m) else METHOD_LABEL[m] for m in METHOD_ORDER) + r" \\",
              r"\midrule"]
     for entry in table_rows(experiments, table, groups):
         row = entry["row"]
         pre = esc(", ".join(str(r) for r in row.pretrain))
-        cells = " & ".join(f"{entry['cells'][m][0]}/{entry['cells'][m][1]} & {paper_cell(row, m)}" for m in METHOD_ORDER)
+        cells = " & ".join(count(entry, m) for m in METHOD_ORDER)
         lines.append(f"{pre} & {esc(row.demo)} & {esc(row.test)} & {cells} " + r"\\")
     lines += [r"\bottomrule", r"\end{tabular}"]
     return "\n".join(lines) + "\n"
@@ -141,7 +153,7 @@ def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
             recs = [r for r in mine if r["method"] == m and (table == "all" or rows[r["row"]].table == table)]
             if not recs:
                 continue
-            k, n, cell = _cell(recs)
+            _, n, cell = _cell(recs)
             lifted = sum(_lifted_any_part(r) for r in recs)
             row_names = {r["row"] for r in recs}
             with_paper = [row for row in experiments.rows if row.name in row_names and m in row.paper]
@@ -189,7 +201,8 @@ def outcomes_figure(experiments: Experiments, records: list[dict]) -> bytes:
 
 
 def write_tables(experiments: Experiments, results: Path) -> list[Path]:
-    """Rebuild every table under ``results/tables`` (and the outcomes figure) from ``results/records``; the paths written."""
+    """Rebuild every table under ``results/tables`` (per table, summary, comparison) and the outcomes figure from
+    ``results/records``; the paths written (with the READMEs whose generated blocks changed)."""
     records = load_records(results)
     groups = group_records(records)
     out = Path(results) / "tables"
@@ -200,9 +213,10 @@ def write_tables(experiments: Experiments, results: Path) -> list[Path]:
             path = out / f"{table}{suffix}"
             atomic_write_bytes(path, text.encode())
             written.append(path)
-    path = out / "summary.md"
-    atomic_write_bytes(path, summary_markdown(experiments, records).encode())
-    written.append(path)
+    for name, text in (("summary.md", summary_markdown(experiments, records)), ("comparison.md", comparison_markdown(experiments, groups))):
+        path = out / name
+        atomic_write_bytes(path, text.encode())
+        written.append(path)
     figures = Path(results) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     path = figures / "outcomes.png"
@@ -261,8 +275,8 @@ def write_ablation(results: Path, records: list[dict]) -> list[Path]:
     summary = ablation_summary(records)
     counts = sorted({k for k, _ in summary})
     lines = ["# Ablation: number of NAF pre-training scenes (paper Fig. 6)", "",
-             "Mean distance (cm) from the optimised hand's query points to the demo's target part (the monkey's right arm) "
-             "in the test cloud, over the evaluation scenes (mean +- standard deviation; lower is better).", "",
+             ("Mean distance (cm) from the optimised hand's query points to the demo's target part (the monkey's right arm) "
+              "in the test cloud, over the evaluation scenes (mean +- standard deviation; lower is better)."), "",
              "| pre-training scenes | without the demo scene | with the demo scene |", "|---|---|---|"]
     for k in counts:
         cells = []

@@ -75,6 +75,9 @@ class Method:
     """Name of a field kind in :data:`naf_bench.fields.registry.FIELDS`."""
     uses_ground_truth: bool = False
     """True only for a ceiling: the transfer stage then passes ``ground_truth=GroundTruth(...)`` to :meth:`transfer`."""
+    selects_by_lift: bool = False
+    """True only for a ceiling: the select stage lift-tests the reachable candidates, lowest energy first, in the test
+    scene and executes the first that succeeds (the lowest-energy reachable one if none does)."""
 
     def field_kind(self):
         from naf_bench.fields.registry import FIELDS

@@ -5,13 +5,16 @@
   ``T = T_test_object @ inv(T_demo_object)`` applied to the palm position and
   rotation; the finger joints are the demo's.
 - Another object (cross-object and functional rows): the demo synthesiser
-  (:func:`naf_bench.optim.synthesis.synthesise_candidates`, as ``naf-bench
-  make-demos`` runs it) in the settled test scene, on the demo's target part of
-  the test object, with every object's surface in the penetration energy.
+  (:func:`naf_bench.optim.synthesis.synthesise_candidates`, ``synthesis.oracle_rounds``
+  rounds as ``naf-bench make-demos`` runs it) in the settled test scene, on the
+  demo's target part of the test object, with every object's surface in the
+  penetration energy.
 
-Either way the candidates go through the same select stage as every method
-(the lowest-energy one the arm reaches) and the same lift test: the oracle
-never sees a lift outcome before its grasp is chosen. It learns nothing (field
+Like ``make-demos``, and unlike every method, the oracle chooses by physics
+(``selects_by_lift``): the select stage lift-tests its reachable candidates,
+lowest energy first, in the test scene and executes the first that succeeds.
+So the oracle row measures whether the row is solvable at all: a grasp on the
+demo's part that this controller lifts, in this scene. It learns nothing (field
 ``dff`` only so the trial's field stage has something cheap to build; the
 oracle ignores it), and its randomness comes from the trial's torch Generator.
 """
@@ -23,9 +26,8 @@ import dataclasses
 import numpy as np
 import torch
 
-from naf_bench.geometry import quat_to_mat, sample_surface
+from naf_bench.geometry import quat_to_mat
 from naf_bench.methods import METHODS, GroundTruth, Method
-from naf_bench.objects.parts import PART_NAMES
 from naf_bench.optim.transfer import OptimResult
 
 
@@ -54,24 +56,6 @@ def moved_demo_grasp(truth: GroundTruth) -> tuple[np.ndarray, np.ndarray, np.nda
     return motion[:3, :3] @ grasp.position + motion[:3, 3], motion[:3, :3] @ grasp.rotation, grasp.joints.copy()
 
 
-def surface_points(scene, target: str, parts, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """World points (m) on ``parts`` of ``target`` (3000) and on every object of ``scene`` (3000 on the target, 1500 on
-    each other object), at the scene's rest poses; the same counts as the demo synthesis samples."""
-    from naf_bench.objects.library import labelled_mesh
-
-    part_pts, all_pts = None, []
-    for placed in scene.objects:
-        verts, faces, ids = labelled_mesh(placed.model)
-        verts = verts @ quat_to_mat(placed.quat).T + np.asarray(placed.pos)
-        if placed.model.name == target:
-            wanted = np.isin(ids, [PART_NAMES.index(p) for p in parts])
-            part_pts = sample_surface(verts, faces[wanted], 3000, rng)[0]
-            all_pts.insert(0, sample_surface(verts, faces, 3000, rng)[0])
-        else:
-            all_pts.append(sample_surface(verts, faces, 1500, rng)[0])
-    return part_pts, np.concatenate(all_pts)
-
-
 def _batch(hand, candidates: list[OptimResult]) -> OracleResult:
     """One result holding every candidate as a restart (restart k = candidate k), the lowest-energy one winning."""
     energies = [c.energy for c in candidates]
@@ -95,21 +79,19 @@ class Oracle(Method):
         """Candidates from ground truth, as an :class:`OracleResult` (energies: the synthesis energy of each hand in
         the test scene, so a moved demo grasp has one too)."""
         from naf_bench.optim.config import OptimConfig
-        from naf_bench.optim.synthesis import geometric_energy, synthesise_candidates
-        from naf_bench.optim.transfer import subsample
+        from naf_bench.optim.synthesis import SynthesisSurface, energy_for, synthesise_candidates
 
         if ground_truth is None:
             raise ValueError("the oracle needs the ground truth (the transfer stage passes it to methods that use it)")
         truth = ground_truth
         rng = np.random.default_rng(int(torch.randint(0, 2**62, (1,), generator=generator)))
-        part_pts, all_pts = surface_points(truth.scene, truth.scene.target, truth.demo.target_parts, rng)
+        surface = SynthesisSurface.sample(truth.scene, truth.scene.target, truth.demo.target_parts, rng)
         if not truth.same_object:
-            return _batch(hand, synthesise_candidates(hand, part_pts, all_pts, cfg.synthesis, generator))
+            rounds = [synthesise_candidates(hand, surface, cfg.synthesis, generator) for _ in range(cfg.synthesis.oracle_rounds)]
+            return _batch(hand, [cand for batch in rounds for cand in batch])
         position, rotation, joints = moved_demo_grasp(truth)
         params = hand.pack(position[None], rotation[None], joints[None])
-        part = torch.as_tensor(subsample(part_pts.astype(np.float32), 1500), dtype=hand.dtype)
-        obj = torch.as_tensor(subsample(all_pts.astype(np.float32), cfg.synthesis.object_points), dtype=hand.dtype)
-        energy = geometric_energy(hand, part, obj, 0.0, cfg.synthesis, OptimConfig())
+        energy = energy_for(hand, surface, cfg.synthesis, OptimConfig())
         with torch.no_grad():
             total, terms = energy(hand.forward(params))
         moved = OptimResult(params=params[0], position=position, rotation=rotation, joints=joints, energy=float(total[0]),
@@ -127,4 +109,5 @@ class Oracle(Method):
 
 ORACLE = METHODS.register(Oracle(
     "oracle", "Oracle (ceiling, uses ground truth): the demo grasp moved by the true object pose on the same object, "
-              "else the demo synthesiser on the test object's demo part", field="dff", uses_ground_truth=True))
+              "else the demo synthesiser on the test object's demo part; the first candidate that lifts is executed",
+    field="dff", uses_ground_truth=True, selects_by_lift=True))

@@ -67,8 +67,10 @@ class SynthesisConfig:
     """Adam learning rate at the start of the cosine schedule."""
     joint_lr_scale: float = 5.0
     """Joint learning rate relative to ``lr``: fingers must curl a long way from the start posture."""
-    rounds: int = 4
-    """Rounds of optimisation (each from new random starts) before giving up."""
+    rounds: int = 10
+    """Rounds of optimisation (each from new random starts) before ``make-demos`` gives up."""
+    oracle_rounds: int = 4
+    """Rounds the oracle optimises in each test scene (all its candidates are ready before the select stage)."""
     candidates_per_round: int = 16
     """Lowest-energy hands of a round executed by the lift test (unreachable ones cost only an IK query)."""
     robust_candidates: int = 4
@@ -93,6 +95,11 @@ class SynthesisConfig:
     """Weight of the self-penetration energy."""
     w_pose: float = 0.01
     """Weight of the pose energy."""
+    w_closure: float = 0.03
+    """Weight of the closure energy: the norm of the summed surface normals at the fingertips and palm
+    (dimensionless, 0 when unit pushes there cancel, as a grasp that holds needs)."""
+    closure_softness_m: float = 0.005
+    """Length scale of the soft nearest-point weights that make each contact's surface normal smooth in its position (m)."""
     table_clearance_m: float = 0.015
     """Hand query points should stay this far above the table top (m)."""
     init_distance_m: float = 0.12

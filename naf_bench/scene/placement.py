@@ -25,6 +25,8 @@ rest poses.
 
 from __future__ import annotations
 
+import functools
+import json
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,7 +34,9 @@ from scipy.spatial import ConvexHull
 
 from naf_bench.geometry import quat_to_mat, random_quat, yaw_quat
 from naf_bench.objects.library import instances_of, load_object
+from naf_bench.errors import NafBenchError
 from naf_bench.objects.model import ObjectModel, PartMesh
+from naf_bench.paths import DEMOS_DIR
 from naf_bench.scene.settle import (
     SUPPORT_NAME,
     WORKSPACE_HALF_M,
@@ -101,6 +105,16 @@ class InContextPlacement:
     """Least and most distractors (inclusive)."""
     distractor_distance_m: tuple[float, float] = (0.10, 0.30)
     """Horizontal distance of each distractor's drop point from the target's, drawn uniformly (m)."""
+    target_clearance_m: float = 0.005
+    """Least gap between a distractor's footprint and the target's (m): room for the fingers and thumb."""
+    arm_side_clear_deg: float = 0.0
+    """No distractor is dropped within this angle of the direction from the target towards the arm's base (world -x),
+    where the forearm passes (degrees; 0 = anywhere)."""
+    clear_of_demo_grasps: tuple[str, ...] = ()
+    """Demos (tasks/demos/<name>.json) whose hand, moved with the target, must have room: no distractor may reach
+    within ``hand_clearance_m`` of that hand's palm-to-forearm axis (an experimenter leaves the robot's way free)."""
+    hand_clearance_m: float = 0.07
+    """Radius of the kept-clear tube around the palm-to-forearm axis of each ``clear_of_demo_grasps`` hand (m)."""
     drop_height_m: tuple[float, float] = (0.002, 0.01)
     """Height of each object's lowest point above the table when released, drawn uniformly (m)."""
     min_exposed_fraction: float = 0.25
@@ -239,6 +253,60 @@ def _polygons_overlap(a: np.ndarray, b: np.ndarray, margin: float) -> bool:
     return True
 
 
+FOREARM_LENGTH_M = 0.40
+"""Length of the kept-clear axis from the palm back along the hand's -z (fingers +z) through the forearm to the
+arm's wrist (m)."""
+
+
+@functools.lru_cache(maxsize=16)
+def demo_hand_in_object_frame(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Palm position (m) and rotation of demo ``name`` in its target's object frame (the demo scene's rest pose)."""
+    from naf_bench.scene.tasks import scene_for
+
+    path = DEMOS_DIR / f"{name}.json"
+    if not path.is_file():
+        raise NafBenchError(f"clear_of_demo_grasps: demo {name!r} has not been synthesised ({path} is missing): "
+                            f"run `naf-bench make-demos --only {name}`")
+    data = json.loads(path.read_text())
+    placed = next(o for o in scene_for(data["task"], int(data["seed"])).objects if o.model.name == data["target"])
+    rot = quat_to_mat(np.asarray(placed.quat))
+    grasp = data["grasp"]
+    return rot.T @ (np.asarray(grasp["position"]) - np.asarray(placed.pos)), rot.T @ np.asarray(grasp["rotation"])
+
+
+def hand_axes(names, quat, pos) -> list[np.ndarray]:
+    """Points (K, 3) every 2 cm along each named demo's palm-to-forearm axis, moved with a target at ``pos``, ``quat``."""
+    rot = quat_to_mat(np.asarray(quat))
+    axes = []
+    for name in names:
+        palm, palm_rot = demo_hand_in_object_frame(name)
+        start, back = rot @ palm + np.asarray(pos), -(rot @ palm_rot[:, 2])
+        axes.append(start + np.linspace(0.0, FOREARM_LENGTH_M, 21)[:, None] * back)
+    return axes
+
+
+def _polygon_distance(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Horizontal distance (m) of each point (K, 2) from a convex polygon (M, 2) (0 inside)."""
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    ab = b - a
+    t = np.clip(((points[:, None] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    edge = np.linalg.norm(points[:, None] - (a + t[..., None] * ab), axis=-1).min(axis=1)
+    cross = ab[:, 0] * (points[:, None, 1] - a[:, 1]) - ab[:, 1] * (points[:, None, 0] - a[:, 0])
+    inside = np.all(cross >= 0, axis=1) | np.all(cross <= 0, axis=1)
+    return np.where(inside, 0.0, edge)
+
+
+def _in_the_hands_way(model: ObjectModel, quat: np.ndarray, outline: np.ndarray, axes, radius: float) -> bool:
+    """Whether an upright object with this footprint comes within ``radius`` of any hand axis point below its top."""
+    heights = (model.vertices @ quat_to_mat(quat).T)[:, 2]
+    top = float(heights.max() - heights.min())  # standing on the table
+    for axis in axes:
+        low = axis[axis[:, 2] - radius < top]
+        if len(low) and (_polygon_distance(low[:, :2], outline) < radius).any():
+            return True
+    return False
+
+
 def _release_quat(orientation: str, yaw_nominal_deg: float, yaw_range_deg: float, rng: np.random.Generator) -> np.ndarray:
     """Release orientation (w, x, y, z) drawn from ``rng``: "upright" turns the object frame about world z by a yaw
     uniform in nominal +- range (deg); "so3" is uniformly random (the same draws as the scenes before upright ones)."""
@@ -255,6 +323,7 @@ def _sample_in_context(task: SceneTask, rng: np.random.Generator) -> Scene:
     placed = [PlacedObject(target, (float(t_xy[0]), float(t_xy[1]), _drop_z(target, t_quat, rng.uniform(*p.drop_height_m))),
                            tuple(t_quat), role="target")]
     outlines = [_footprint(target, t_quat, t_xy)]
+    axes = hand_axes(p.clear_of_demo_grasps, t_quat, (float(t_xy[0]), float(t_xy[1]), _drop_z(target, t_quat, 0.0)))
     n = int(rng.integers(p.distractor_count[0], p.distractor_count[1] + 1))
     for k in range(n):
         cat = str(rng.choice(p.distractor_categories))
@@ -262,11 +331,16 @@ def _sample_in_context(task: SceneTask, rng: np.random.Generator) -> Scene:
         quat = _release_quat(p.distractor_orientation, 0.0, 180.0, rng)
         for _ in range(60):
             dist = rng.uniform(*p.distractor_distance_m)
-            azimuth = rng.uniform(0, 2 * np.pi)
+            # azimuth 0 = +x, pi = the arm's side, left out by arm_side_clear_deg either way (0: the plain uniform draw)
+            clear = np.radians(p.arm_side_clear_deg)
+            azimuth = rng.uniform(0, 2 * np.pi - 2 * clear)
+            azimuth = azimuth if azimuth < np.pi - clear else azimuth + 2 * clear
             xy = t_xy + dist * np.array([np.cos(azimuth), np.sin(azimuth)])
             outline = _footprint(model, quat, xy)
             inside = np.all(np.abs(outline) <= WORKSPACE_HALF_M - 0.02)
-            if inside and not any(_polygons_overlap(outline, o, 0.005) for o in outlines):
+            gaps = [p.target_clearance_m] + [0.005] * (len(outlines) - 1)
+            if (inside and not any(_polygons_overlap(outline, o, gap) for o, gap in zip(outlines, gaps))
+                    and not _in_the_hands_way(model, quat, outline, axes, p.hand_clearance_m)):
                 break
         else:
             continue  # no room for this one: the rest pose check below still needs >= the least count

@@ -96,6 +96,9 @@ def _check_placement(path: Path, p) -> None:
         _check_range(path, f"{sec}.distractor_distance_m", p.distractor_distance_m)
         _check_range(path, f"{sec}.drop_height_m", p.drop_height_m)
         _check_within(path, f"{sec}.min_exposed_fraction", p.min_exposed_fraction, 0, 1)
+        _check_within(path, f"{sec}.target_clearance_m", p.target_clearance_m, 0, 0.2)
+        _check_within(path, f"{sec}.arm_side_clear_deg", p.arm_side_clear_deg, 0, 150)
+        _check_within(path, f"{sec}.hand_clearance_m", p.hand_clearance_m, 0, 0.3)
         if p.max_attempts < 1:
             raise _fail(path, f"{sec}.max_attempts", f"expected >= 1, got {p.max_attempts}")
 
@@ -118,7 +121,11 @@ def _describe_randomisation(layout: str, p) -> str:
     return (f"Target within +- {p.position_jitter_m * 100:g} cm of the centre, {target}; "
             f"{p.distractor_count[0]}-{p.distractor_count[1]} distractors ({', '.join(p.distractor_categories)}) "
             f"{p.distractor_distance_m[0] * 100:g}-{p.distractor_distance_m[1] * 100:g} cm away, {distractors}, footprints "
-            f"not overlapping; all released {p.drop_height_m[0] * 100:g}-{p.drop_height_m[1] * 100:g} cm above the table and "
+            f"not overlapping and >= {p.target_clearance_m * 100:g} cm from the target's"
+            + (f", none within {p.arm_side_clear_deg:g} deg of the arm's side (-x)" if p.arm_side_clear_deg else "")
+            + (f", none within {p.hand_clearance_m * 100:g} cm of the hand and forearm of {', '.join(p.clear_of_demo_grasps)} "
+               "(the demo grasp moved with the target)" if p.clear_of_demo_grasps else "")
+            + f"; all released {p.drop_height_m[0] * 100:g}-{p.drop_height_m[1] * 100:g} cm above the table and "
             f"settled; redrawn unless >= {p.min_exposed_fraction * 100:g}% of each grasp part is visible from above or the "
             f"arm's side.")
 
