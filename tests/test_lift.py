@@ -102,7 +102,7 @@ def test_a_grasp_off_the_demo_like_a_transfer_still_lifts(lift, demo):
 def test_a_grasp_that_sweeps_into_the_object_is_knocked_over(lift):
     # palm 30 cm up and facing +x, straight fingers hanging down into the cylinder's upper half: the approach
     # (10 cm along +x) sweeps them through it and tips it over before any finger closes
-    c = lift.world.data.xpos[lift.world.model.body("cylinder").id]
+    c = next(o.pos for o in lift.scene.objects if o.model.name == "cylinder")  # at rest (not where a test left it)
     facing_x = np.column_stack([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     result = lift.run(Grasp(np.array([c[0], c[1], 0.30]), facing_x, np.zeros(22)))
     assert "knocked_over" in OUTCOMES

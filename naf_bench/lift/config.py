@@ -18,8 +18,9 @@ class LiftConfig:
     """Distance of the pre-grasp back along the approach axis (palm +y) (m)."""
     open_fraction: float = 0.5
     """Pre-shape: every finger joint this fraction of the way from its grasp angle to the flat hand, 0 rad (0 = the grasp; dimensionless)."""
-    approach_time_s: float = 1.0
-    """Time of the straight approach from pre-grasp to grasp, fingers in the pre-shape (s)."""
+    approach_time_s: float = 2.0
+    """Time of the straight approach from pre-grasp to grasp, fingers in the pre-shape (s); at 1 s the arm's lag
+    made the moved monkey_back grasp drop at 7 of 10 in-context headings (docs/lift_test.md)."""
     close_time_s: float = 0.6
     """Close: every finger joint's target moves from the pre-shape to the grasp angle in this time, all together (s)."""
     squeeze_time_s: float = 0.4
