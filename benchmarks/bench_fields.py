@@ -14,9 +14,8 @@ refiner too), building each field, and a query forward (no gradient, as
 when the demo hand's features are computed) and forward + backward to the
 query points (as in each optimisation step). Wall-clock and process CPU
 medians are reported: wall time grows with the other users' load, CPU time
-much less. Also printed, as a sanity check of training on real scenes: NAF's
-self-consistency loss on two held-out seeds' keypoints, untrained and
-trained.
+much less. (What pre-training learns is measured by
+``bench_naf_pretraining.py`` and ``bench_field_quality.py``.)
 
     python benchmarks/bench_fields.py [--repeats 20] [--task monkey]
 """
@@ -32,7 +31,6 @@ from _common import benchmark_parser, pyplot, write_figure
 
 from naf_bench.config import BenchConfig
 from naf_bench.features.backbones import make_backbone
-from naf_bench.fields.naf import NAFDecoder, cyclic_mnn, info_nce_pairs, key_subset
 from naf_bench.fields.registry import FIELDS
 from naf_bench.fields.show import sense_task_scene
 from naf_bench.scene.tasks import TASKS
@@ -58,18 +56,6 @@ def timed(fn, repeats: int) -> tuple[float, float]:
     return 1000 * float(np.median(wall)), 1000 * float(np.median(cpu))
 
 
-def fixed_loss(decoder: NAFDecoder, scenes, cfg) -> tuple[float, int]:
-    """NAF's InfoNCE over every cyclic-MNN keypoint of ``scenes`` (jittered once, fixed seed)."""
-    keys = [(torch.tensor(s.points[k]), torch.tensor(s.fused_features[k]))
-            for s in scenes for k in [key_subset(s.points, cfg.key_points)]]
-    kp = cyclic_mnn([f for _, f in keys], list(range(len(keys))), cfg.mnn_k)
-    g = torch.Generator().manual_seed(0)
-    with torch.no_grad():
-        outs = [decoder(x[kp[:, i]] + cfg.query_jitter_m * torch.randn(len(kp), 3, generator=g), x, f)
-                for i, (x, f) in enumerate(keys)]
-        return float(info_nce_pairs(outs, cfg.temperature)), len(kp)
-
-
 def main() -> None:
     parser = benchmark_parser(__doc__, "bench_fields", repeats=20)
     parser.add_argument("--task", default="monkey")
@@ -82,26 +68,22 @@ def main() -> None:
     t0 = time.perf_counter()
     pre_scenes = [sense_task_scene(task, s, cfg, backbone) for s in (100, 101, 102, 103)]
     scene = sense_task_scene(task, 0, cfg, backbone)
-    held_out = [sense_task_scene(task, s, cfg, backbone) for s in (200, 201)]
-    print(f"sensed 7 {args.task} scenes in {time.perf_counter() - t0:.1f} s; queried scene: {len(scene)} points, "
+    print(f"sensed 5 {args.task} scenes in {time.perf_counter() - t0:.1f} s; queried scene: {len(scene)} points, "
           f"C = {scene.dim}; {args.threads} torch thread(s)")
 
     trained, pretrain_s = {}, {}
-    for kind in ("naf", "sparsedff"):
+    kinds = [k for k in FIELDS.names() if k != "oracle"]
+    for kind in [k for k in kinds if FIELDS.get(k).needs_pretraining]:
         c0, t0 = time.process_time(), time.perf_counter()
         trained[kind] = FIELDS.get(kind).load_or_pretrain(pre_scenes, fcfg, seed=0)
         pretrain_s[kind] = (time.perf_counter() - t0, time.process_time() - c0)
-        iters = fcfg.naf.iterations if kind == "naf" else fcfg.sparsedff.iterations
-        print(f"{kind:9s} pre-training ({iters} iterations, 4 scenes): wall {pretrain_s[kind][0]:.1f} s, "
-              f"CPU {pretrain_s[kind][1]:.1f} s" + (f", {trained[kind].log['keypoints']} keypoints" if kind == "naf" else ""))
-    untrained = NAFDecoder(scene.dim, fcfg.naf, fcfg.idw.eps_m2, torch.Generator().manual_seed(0))
-    before, n_kp = fixed_loss(untrained, held_out, fcfg.naf)
-    after, _ = fixed_loss(trained["naf"].model, held_out, fcfg.naf)
-    print(f"NAF self-consistency loss on 2 held-out scenes ({n_kp} keypoints): untrained (= IDW) {before:.3f}, trained {after:.3f}")
+        log = trained[kind].log
+        print(f"{kind:16s} pre-training (4 scenes): wall {pretrain_s[kind][0]:.1f} s, CPU {pretrain_s[kind][1]:.1f} s"
+              + (f", {log['keypoints']} keypoints" if "keypoints" in log else ""))
 
     q = query_points(scene.points, np.random.default_rng(0))
     results = {}
-    for kind in ("dff", "sparsedff", "naf"):
+    for kind in kinds:
         t0 = time.perf_counter()
         field = FIELDS.get(kind).build(scene, fcfg, trained.get(kind))
         build_ms = 1000 * (time.perf_counter() - t0)
@@ -117,7 +99,7 @@ def main() -> None:
         results[kind] = {"build": build_ms, "forward": timed(forward, args.repeats),
                          "forward+backward": timed(forward_backward, args.repeats), "support": len(field.support_points)}
         r = results[kind]
-        print(f"{kind:9s} build {build_ms:6.0f} ms ({r['support']} support points); 10 x 500 query: forward wall "
+        print(f"{kind:16s} build {build_ms:6.0f} ms ({r['support']} support points); 10 x 500 query: forward wall "
               f"{r['forward'][0]:6.1f} ms (CPU {r['forward'][1]:6.1f}), forward+backward wall {r['forward+backward'][0]:6.1f} ms "
               f"(CPU {r['forward+backward'][1]:6.1f})")
 
@@ -134,11 +116,12 @@ def main() -> None:
     ax.set_xlabel(f"ms per query of 10 x 500 points (median of {args.repeats}), {args.threads} thread")
     ax.legend(fontsize=7, loc="lower right")
     ax.set_title(f"field queries ({args.task} scene, {len(scene)} points, C = {scene.dim})", fontsize=10)
-    bx.bar(["naf", "sparsedff"], [pretrain_s["naf"][0], pretrain_s["sparsedff"][0]], color=["C2", "C1"])
-    bx.axhline(60.0, color="k", linestyle="--", linewidth=1, label="target 60 s (naf)")
-    bx.set_ylabel("pre-training wall time (s), 4 scenes")
+    names = list(pretrain_s)
+    bx.barh(names, [pretrain_s[k][0] for k in names], color="C2")
+    bx.axvline(60.0, color="k", linestyle="--", linewidth=1, label="target 60 s (naf)")
+    bx.set_xlabel("pre-training wall time (s), 4 scenes")
     bx.legend(fontsize=7)
-    bx.set_title(f"pre-training ({fcfg.naf.iterations} / {fcfg.sparsedff.iterations} iterations)", fontsize=10)
+    bx.set_title("pre-training", fontsize=10)
     fig.tight_layout()
     write_figure(fig, args.out)
 

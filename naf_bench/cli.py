@@ -147,7 +147,7 @@ def show_cmd(
 @run_options("backbone", "threads", "overrides")
 def field_cmd(
     task: str = typer.Option(..., "--task", help="Task name (see `naf-bench list`)."),
-    method: str = typer.Option(..., "--method", help="Field kind: dff, sparsedff or naf."),
+    method: str = typer.Option(..., "--method", help="Field kind (see `naf-bench list`): dff, sparsedff, naf, or a control (dff_sharp, naf_idw_residual)."),
     seed: int = typer.Option(0, "--seed", help="Scene seed."),
     pretrain_seeds: str = typer.Option("1000,1001,1002,1003", "--pretrain-seeds", help="Seeds of the same task that pre-train naf and sparsedff (comma separated)."),
     demo: Optional[str] = typer.Option(None, "--demo", help="Demo whose hand's energy is sliced (default: the first experiment row testing --task, else a demo made in --task; 'none' skips)."),

@@ -18,7 +18,15 @@ from naf_bench.features.backproject import multiview_features, own_view_features
 from naf_bench.features.config import Dinov2BackboneConfig, FeatureConfig, SparseDFFConfig, SyntheticBackboneConfig
 from naf_bench.features.dinov2 import IMAGENET_MEAN, IMAGENET_STD, resized_shape
 from naf_bench.features.pointscenes import toy_scene
-from naf_bench.features.sparsedff import cross_view_pairs, cross_view_votes, prune_by_votes, refine, train_refiner
+from naf_bench.features.sparsedff import (
+    cross_view_agreement,
+    cross_view_pairs,
+    cross_view_votes,
+    learning_rate_at,
+    prune_by_votes,
+    refine,
+    train_refiner,
+)
 from naf_bench.features.synthetic import FixedCodes, clean_codes, part_frames, pool_patches
 from naf_bench.objects.parts import part_id
 from naf_bench.scene.camera_rig import camera_layout
@@ -272,26 +280,76 @@ def test_pruning_removes_a_stray_cluster_seen_by_one_view():
     assert not np.isin(np.arange(len(scene.points), len(pts)), keep).any()
 
 
-def _cross_view_agreement(points, features, view_ids, radius=0.01):
-    """Fraction of cross-view positive pairs (i, j) where j's view point most similar to i lies within 2 cm of i."""
-    pairs = cross_view_pairs(points, view_ids, radius)
-    f = features / np.linalg.norm(features, axis=1, keepdims=True)
-    hits = []
-    for i, j in pairs:
-        others = np.flatnonzero(view_ids == view_ids[j])
-        best = others[np.argmax(f[others] @ f[i])]
-        hits.append(np.linalg.norm(points[best] - points[i]) < 0.02)
-    return float(np.mean(hits))
+def _random_views(rng, n=300, views=3, side=0.05):
+    """A small cloud in a cube of ``side`` m, its points spread over ``views`` views at random."""
+    return rng.uniform(0, side, (n, 3)).astype(np.float32), rng.integers(0, views, n).astype(np.int16)
 
 
-def test_sparsedff_refinement_raises_cross_view_agreement():
+def test_cross_view_pairs_are_every_cross_view_pair_within_the_radius():
+    pts, views = _random_views(np.random.default_rng(0))
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+    ii, jj = np.nonzero((d < 0.01) & (views[:, None] < views[None, :]))  # brute force, i in the lower view
+    pairs = cross_view_pairs(pts, views, 0.01)
+    assert len(pairs) > 100 and pairs.dtype == np.int64
+    assert sorted(map(tuple, pairs)) == sorted(zip(ii.tolist(), jj.tolist()))
+    assert len(np.unique(pairs, axis=0)) == len(pairs)
+    assert np.all(views[pairs[:, 0]] < views[pairs[:, 1]])  # never two points of one view
+    assert np.all(np.linalg.norm(pts[pairs[:, 0]] - pts[pairs[:, 1]], axis=1) < 0.01)
+    # Far more than the one nearest partner per point and view pair the refinement used to get.
+    assert len(pairs) > 1.5 * len(np.unique(pairs[:, 0]))
+    assert cross_view_pairs(pts, np.zeros(len(pts), np.int16), 0.01).shape == (0, 2)
+
+
+def test_cross_view_agreement_by_hand():
+    # view 0: a (0,0,0), b (0.1,0,0); view 1: c (0.005,0,0) next to a, d (0.105,0,0) next to b.
+    pts = np.array([[0, 0, 0], [0.1, 0, 0], [0.005, 0, 0], [0.105, 0, 0]], dtype=np.float32)
+    views = np.array([0, 0, 1, 1])
+    good = np.array([[1, 0], [0, 1], [1, 0], [0, 1]], dtype=np.float32)  # a~c, b~d
+    swapped = np.array([[1, 0], [0, 1], [0, 1], [1, 0]], dtype=np.float32)  # a~d, b~c
+    half = np.array([[1, 0], [0, 1], [1, 0], [1, -0.1]], dtype=np.float32)  # a->c, c->a right; b->c, d->a wrong
+    assert cross_view_agreement(pts, good, views, 0.01) == 1.0
+    assert cross_view_agreement(pts, swapped, views, 0.01) == 0.0
+    assert cross_view_agreement(pts, half, views, 0.01) == 0.5
+
+
+def test_learning_rate_follows_the_exponential_schedule_and_the_log_records_it():
     rng = np.random.default_rng(0)
-    cfg = SparseDFFConfig()
-    train = [toy_scene(rng, quality=0.4).features for _ in range(3)]
-    held_out = toy_scene(rng, quality=0.4).features
+    s = toy_scene(rng, points_per_part=60).features
+    cfg = SparseDFFConfig(iterations=25, learning_rate=1e-3, decay_every=10, decay_gamma=0.5, pairs_per_step=64)
+    _, log = train_refiner([(s.points, s.view_features, s.view_ids)], cfg, torch.Generator().manual_seed(0))
+    np.testing.assert_allclose(log["learning_rates"], [1e-3] * 10 + [5e-4] * 10 + [2.5e-4] * 5)
+    assert [learning_rate_at(k, cfg) for k in (0, 9, 10, 19, 20)] == pytest.approx([1e-3, 1e-3, 5e-4, 5e-4, 2.5e-4])
+    assert log["schedule"]["final_learning_rate"] == pytest.approx(2.5e-4)
+    assert log["iterations"] == 25 and len(log["losses"]) == 25
+    assert log["pairs"] == [len(cross_view_pairs(s.points, s.view_ids, cfg.positive_radius_m))]
+    assert set(log["held_in_agreement"]) == {"raw", "refined"}
+    with pytest.raises(ValueError, match="decay_every"):
+        train_refiner([(s.points, s.view_features, s.view_ids)], dataclasses.replace(cfg, decay_every=0),
+                      torch.Generator().manual_seed(0))
+
+
+def test_refinement_training_is_deterministic_under_the_same_generator():
+    rng = np.random.default_rng(0)
+    data = [(s.points, s.view_features, s.view_ids) for s in (toy_scene(rng, points_per_part=60).features for _ in range(2))]
+    cfg = SparseDFFConfig(iterations=15, pairs_per_step=64)
+    (a, log_a), (b, log_b) = (train_refiner(data, cfg, torch.Generator().manual_seed(3)) for _ in range(2))
+    assert log_a["losses"] == log_b["losses"]
+    for (k, x), (_, y) in zip(a.state_dict().items(), b.state_dict().items()):
+        assert torch.equal(x, y), k
+    _, log_c = train_refiner(data, cfg, torch.Generator().manual_seed(4))
+    assert log_c["losses"] != log_a["losses"]
+
+
+def test_sparsedff_refinement_raises_cross_view_agreement_on_held_out_scenes():
+    rng = np.random.default_rng(0)
+    cfg = SparseDFFConfig(iterations=300, learning_rate=1e-3, decay_every=20)  # short, to keep the test fast
+    train = [toy_scene(rng).features for _ in range(3)]
+    held_out = [toy_scene(rng).features for _ in range(2)]
     refiner, log = train_refiner([(s.points, s.view_features, s.view_ids) for s in train], cfg, torch.Generator().manual_seed(0))
-    assert np.mean(log["losses"][-10:]) < np.mean(log["losses"][:10]) - 0.5
-    before = _cross_view_agreement(held_out.points, held_out.view_features, held_out.view_ids)
-    after = _cross_view_agreement(held_out.points, refine(refiner, held_out.view_features), held_out.view_ids)
-    print(f"cross-view agreement (nearest feature within 2 cm): raw {before:.3f}, refined {after:.3f}")
+    assert np.mean(log["losses"][-20:]) < np.mean(log["losses"][:20]) - 0.5
+    assert log["held_in_agreement"]["refined"] > log["held_in_agreement"]["raw"]
+    r = cfg.positive_radius_m
+    before = np.mean([cross_view_agreement(s.points, s.view_features, s.view_ids, r) for s in held_out])
+    after = np.mean([cross_view_agreement(s.points, refine(refiner, s.view_features), s.view_ids, r) for s in held_out])
+    print(f"held-out cross-view agreement (nearest feature within 1 cm): raw {before:.3f}, refined {after:.3f}")
     assert after > before + 0.03

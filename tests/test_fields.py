@@ -12,14 +12,16 @@ from naf_bench.errors import NafBenchError
 from naf_bench.features.config import SparseDFFConfig
 from naf_bench.features.pointscenes import toy_scene
 from naf_bench.fields.base import cache_key
-from naf_bench.fields.config import FieldsConfig, IDWConfig, NAFConfig
+from naf_bench.fields.config import DFFSharpConfig, FieldsConfig, IDWConfig, NAFConfig, NAFIDWResidualConfig
 from naf_bench.fields.idw import IDWField, farthest_point_sampling, idw_interpolate
 from naf_bench.fields.pictures import FeaturePCA, field_at_points, pca_figure
 from naf_bench.fields.registry import FIELDS
 
 FAST = FieldsConfig(
     sparsedff=SparseDFFConfig(iterations=20),
-    naf=NAFConfig(iterations=10, key_points=256, anchor_points=32),
+    naf=NAFConfig(iterations=10, anchor_points=32),
+    naf_idw_residual=NAFIDWResidualConfig(iterations=10, key_points=256, anchor_points=32),
+    dff_sharp=DFFSharpConfig(iterations=10),
     cache_dir="",
 )
 """Small settings so the interface tests run in seconds."""
@@ -95,7 +97,7 @@ def trained(scenes):
     return {name: FIELDS.get(name).load_or_pretrain(scenes[:2], FAST, seed=0) for name in FIELDS.names()}
 
 
-@pytest.mark.parametrize("kind", ["dff", "sparsedff", "naf"], ids=lambda k: k)
+@pytest.mark.parametrize("kind", ["dff", "sparsedff", "naf", "naf_idw_residual", "dff_sharp"], ids=lambda k: k)
 def test_every_field_maps_batched_queries_to_features_differentiably(kind, scenes, trained):
     scene = scenes[2]
     field = FIELDS.get(kind).build(scene, FAST, trained[kind])
@@ -112,9 +114,47 @@ def test_every_field_maps_batched_queries_to_features_differentiably(kind, scene
 
 
 def test_field_kinds_are_registered_with_descriptions():
-    assert FIELDS.names() == ["dff", "naf", "sparsedff"]
+    assert FIELDS.names() == ["dff", "dff_sharp", "naf", "naf_idw_residual", "sparsedff"]
     assert all(FIELDS.get(n).description for n in FIELDS.names())
-    assert [n for n in FIELDS.names() if FIELDS.get(n).needs_pretraining] == ["naf", "sparsedff"]
+    assert [n for n in FIELDS.names() if FIELDS.get(n).needs_pretraining] == ["dff_sharp", "naf", "naf_idw_residual", "sparsedff"]
+    assert all(FIELDS.get(n).description.startswith("Control") for n in ("dff_sharp", "naf_idw_residual"))
+
+
+def test_the_control_methods_are_registered_and_build_their_fields(scenes, trained):
+    from naf_bench.config import BenchConfig
+    from naf_bench.methods import METHODS
+
+    cfg = dataclasses.replace(BenchConfig(), fields=FAST)
+    for name in ("naf_idw_residual", "dff_sharp"):
+        method = METHODS.get(name)
+        assert method.field == name and "Control" in method.description and not method.uses_ground_truth
+        field = method.build_field(scenes[2], cfg, trained[name])
+        q = torch.tensor(scenes[2].points[:10] + 0.01)
+        assert field(q[None]).shape == (1, 10, scenes[2].dim)
+    for name in ("naf", "naf_idw_residual", "dff_sharp"):  # each exposes the weights that make its output
+        field = FIELDS.get(name).build(scenes[2], FAST, trained[name])
+        w = field.weights(q)
+        assert w.shape == (10, len(field.support_points))
+        np.testing.assert_allclose(w.sum(1).numpy(), 1.0, atol=1e-5)
+        np.testing.assert_allclose((w.double() @ torch.tensor(_support_features(scenes[2], field), dtype=torch.float64)).numpy(),
+                                   field(q[None])[0].detach().numpy(), atol=1e-4)
+
+
+def _support_features(scene, field):
+    """The fused features of the field's support points (every kind here reads a subset of the scene's points)."""
+    index = {tuple(p): i for i, p in enumerate(scene.points.tolist())}
+    return scene.fused_features[[index[tuple(p)] for p in field.support_points.tolist()]]
+
+
+def test_dff_sparsedff_naf_and_dff_sharp_read_the_same_support():
+    """The stated, equal support: every kind but the naf_idw_residual control interpolates from thinned(points, idw)."""
+    big = toy_scene(np.random.default_rng(9), points_per_part=300).features
+    cfg = dataclasses.replace(FAST, idw=IDWConfig(max_support_points=600))
+    pre = {n: FIELDS.get(n).load_or_pretrain([big, big], cfg, seed=0) for n in ("naf", "dff_sharp")}
+    supports = {n: FIELDS.get(n).build(big, cfg, pre.get(n)).support_points for n in ("dff", "naf", "dff_sharp")}
+    assert len(supports["dff"]) == 600
+    np.testing.assert_array_equal(supports["naf"], supports["dff"])
+    np.testing.assert_array_equal(supports["dff_sharp"], supports["dff"])
 
 
 def test_dff_interpolates_the_multiview_features(scenes):
@@ -140,7 +180,7 @@ def test_sparsedff_prunes_refines_and_needs_its_refiner(scenes, trained):
 # ---------------------------------------------------------------- the pre-training cache
 
 
-@pytest.mark.parametrize("kind", ["sparsedff", "naf"], ids=lambda k: k)
+@pytest.mark.parametrize("kind", ["sparsedff", "naf", "naf_idw_residual", "dff_sharp"], ids=lambda k: k)
 def test_pretraining_is_cached_by_scenes_and_settings(kind, scenes, tmp_path):
     cfg = dataclasses.replace(FAST, cache_dir=str(tmp_path))
     first = FIELDS.get(kind).load_or_pretrain(scenes[:2], cfg, seed=0)
@@ -155,7 +195,9 @@ def test_pretraining_is_cached_by_scenes_and_settings(kind, scenes, tmp_path):
     # Other scenes, another seed or other settings train anew
     assert not FIELDS.get(kind).load_or_pretrain(scenes[1:3], cfg, seed=0).from_cache
     assert not FIELDS.get(kind).load_or_pretrain(scenes[:2], cfg, seed=1).from_cache
-    other = dataclasses.replace(cfg, sparsedff=SparseDFFConfig(iterations=21), naf=NAFConfig(iterations=11, key_points=256, anchor_points=32))
+    other = dataclasses.replace(cfg, sparsedff=SparseDFFConfig(iterations=21), naf=NAFConfig(iterations=11, anchor_points=32),
+                                naf_idw_residual=NAFIDWResidualConfig(iterations=11, key_points=256, anchor_points=32),
+                                dff_sharp=DFFSharpConfig(iterations=11))
     assert not FIELDS.get(kind).load_or_pretrain(scenes[:2], other, seed=0).from_cache
     # A damaged cache file is retrained and rewritten, never trusted
     first.cache_path.write_bytes(b"not a checkpoint")
@@ -208,7 +250,7 @@ def test_field_command_rejects_bad_input_with_status_2(tmp_path, capsys):
     from naf_bench.cli import main
 
     assert main(["field", "--task", "primitives", "--method", "idw", "--out", str(tmp_path / "a")]) == 2
-    assert "valid fields: dff, naf, sparsedff" in capsys.readouterr().err
+    assert "valid fields: dff, dff_sharp, naf, naf_idw_residual, sparsedff" in capsys.readouterr().err
     assert main(["field", "--task", "primitives", "--method", "naf", "--pretrain-seeds", "1,x", "--out", str(tmp_path / "b")]) == 2
     assert main(["field", "--task", "nosuchtask", "--method", "dff", "--out", str(tmp_path / "c")]) == 2
     assert main(["field", "--task", "primitives", "--method", "dff", "--backbone", "vit", "--out", str(tmp_path / "d")]) == 2

@@ -52,6 +52,10 @@ def _stable(record) -> dict:
     return record
 
 
+RECORD_FIELDS_ADDED = {"optimisation": {"feature_scale"}}
+"""Record fields newer than the committed records, by section: a reader must not need them."""
+
+
 def _committed_record(kind: str = "records") -> dict:
     from naf_bench.eval.records import read_record
 
@@ -95,7 +99,9 @@ def test_records_keep_the_committed_layout(seed0_records, tmp_path):
     fresh = record.to_dict()
     assert set(fresh) | {"record_version"} == set(committed)
     for section in ("grasp", "optimisation", "config"):
-        assert set(fresh[section]) == set(committed[section])
+        # fields added since the committed records were made (optional when read; they come with the regeneration)
+        added = RECORD_FIELDS_ADDED.get(section, set())
+        assert set(fresh[section]) - added == set(committed[section]) - added
     path = tmp_path / "seed_000.json"
     write_record(path, record)
     assert {k: v for k, v in read_record(path).items() if k != "record_version"} == {**_stable(record), "timings_s": fresh["timings_s"]}
@@ -169,7 +175,7 @@ def test_tables_are_rebuilt_from_records_alone(tmp_path):
 def test_methods_registry_is_open_to_new_methods():
     from naf_bench.methods import METHODS, Method
 
-    assert METHODS.names() == ["dff", "naf", "oracle", "sparsedff"]
+    assert METHODS.names() == ["dff", "dff_sharp", "naf", "naf_idw_residual", "oracle", "sparsedff"]
     with pytest.raises(ValueError, match="already registered"):
         METHODS.register(Method("naf", "dup", field="naf"))
 

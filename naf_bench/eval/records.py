@@ -143,6 +143,8 @@ class OptimisationRecord:
     """Restarts checked for the arm's reach, lowest energy first; None if none was checked."""
     palm_trajectory: list[np.ndarray]
     """Palm positions (3,) world frame (m) of the executed restart during the optimisation."""
+    feature_scale: float = 1.0
+    """What the feature term was divided by (``optim.normalise_feature_term``; 1: not divided)."""
 
 
 @dataclass(frozen=True)
@@ -196,7 +198,7 @@ class TrialRecord:
             "optimisation": {"energy": opt.energy, "terms": opt.terms, "restart_energies": opt.restart_energies,
                              "best_restart": opt.best_restart, "lowest_energy_restart": opt.lowest_energy_restart,
                              "reachability_by_restart": opt.reachability_by_restart,
-                             "palm_trajectory": opt.palm_trajectory},
+                             "palm_trajectory": opt.palm_trajectory, "feature_scale": opt.feature_scale},
             "query_to_target_part_m": self.query_to_target_part_m, "scene_points": int(self.scene_points),
             "versions": self.versions, "config_hash": self.config_hash, "config": dataclasses.asdict(self.config),
             "torch_threads": int(self.torch_threads), "timings_s": self.timings_s,

@@ -254,7 +254,7 @@ def record(ctx: RowContext, featured: FeaturedScene, scene_field: SceneField, tr
         energy=opt.energy, terms=opt.terms, restart_energies=opt.restart_energies, best_restart=opt.best_restart,
         lowest_energy_restart=transferred.result.best_restart,
         reachability_by_restart=selected.reachability_by_restart if selected is not None else None,
-        palm_trajectory=[p[opt.best_restart, :3] for p in opt.trajectory])
+        palm_trajectory=[p[opt.best_restart, :3] for p in opt.trajectory], feature_scale=float(getattr(opt, "feature_scale", 1.0)))
     return TrialRecord(
         row=row.name, table=row.table, method=ctx.method.name, seed=int(featured.sensed.request.seed),
         test_task=featured.sensed.request.task, demo=ctx.demo.name, target=featured.sensed.scene.target,

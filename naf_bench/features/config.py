@@ -74,8 +74,12 @@ class SparseDFFConfig:
     projection_dim: int = 64
     """Output size of the projection head used only for training."""
     pairs_per_step: int = 512
-    """Positive pairs sampled per training step (the other pairs' partners are the negatives)."""
-    iterations: int = 200
-    """Adam steps of refinement training."""
+    """Positive pairs sampled per training step, one per distinct anchor point (the other pairs' partners are the negatives)."""
+    iterations: int = 1000
+    """Adam steps (steps): where held-out cross-view agreement peaks on monkey scenes; longer overfits 4 scenes (docs/sparsedff.md)."""
     learning_rate: float = 1e-3
-    """Adam learning rate."""
+    """Adam learning rate at the first step: beat the public code's 1e-4 at every measured length (docs/sparsedff.md)."""
+    decay_every: int = 62
+    """The learning rate is multiplied by decay_gamma after every this many steps (steps): iterations / 16, the public shape."""
+    decay_gamma: float = 0.9
+    """Factor of each learning-rate decay (the public code's 0.9, there every 5000 of 81,000 steps)."""

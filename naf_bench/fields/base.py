@@ -57,6 +57,12 @@ class FeatureField:
         """Features (Q, C) at points (Q, 3)."""
         raise NotImplementedError
 
+    def weights(self, points: torch.Tensor) -> torch.Tensor:
+        """(Q, M) how much each of the M ``support_points`` contributes to the feature at points (Q, 3): rows sum
+        to 1 for a field whose output is a convex combination of support features (every built-in kind). For
+        diagnostics (which object a field looks at), not differentiated; hold Q * M in memory."""
+        raise NotImplementedError(f"{type(self).__name__} does not expose its weights")
+
 
 @dataclass
 class Pretrained:

@@ -120,6 +120,11 @@ class IDWField(FeatureField):
     def query(self, points: torch.Tensor) -> torch.Tensor:
         return idw_interpolate(points, self.points, self.features, self.cfg.eps_m2, self.cfg.chunk_pairs)
 
+    def weights(self, points: torch.Tensor) -> torch.Tensor:
+        centre = self.points.mean(0)
+        w = _weights(points.to(self.points) - centre, _augment(self.points - centre), self.cfg.eps_m2)
+        return w / w.sum(1, keepdim=True)
+
 
 def thinned(points: np.ndarray, cfg: IDWConfig) -> np.ndarray:
     """Indices of the support points: all, or a farthest-point sample of ``max_support_points``."""

@@ -8,6 +8,9 @@ same per-point features. Built in:
 - ``sparsedff``: SparseDFF (per-view points, cross-view pruning, a refinement
   MLP trained on the pre-training scenes, IDW field);
 - ``dff``: a distilled feature field (multi-view averaged features, IDW);
+- controls that measure where NAF's gain comes from (not in the paper):
+  ``naf_idw_residual`` (the first NAF decoder: IDW weights times a bounded
+  learned factor) and ``dff_sharp`` (IDW with one learned power, no attention);
 - ``oracle``: the ceiling of each row, from ground truth (:mod:`naf_bench.methods.oracle`):
   the only method that sets ``uses_ground_truth``, so the transfer stage hands it a
   :class:`GroundTruth`; every other method never sees one.
@@ -111,5 +114,9 @@ METHODS: Registry[Method] = Registry("method")
 METHODS.register(Method("naf", "Neural Attention Field: attention decoder pre-trained self-supervised (the paper's method)", field="naf"))
 METHODS.register(Method("sparsedff", "SparseDFF: pruned per-view features refined by a cross-view MLP, IDW field (baseline)", field="sparsedff"))
 METHODS.register(Method("dff", "DFF: multi-view averaged features, inverse-distance-weighted field (baseline)", field="dff"))
+METHODS.register(Method("naf_idw_residual", "Control: the first NAF decoder, IDW weights times a bounded learned factor over 512 key points "
+                        "(measures the paper's decoder against it)", field="naf_idw_residual"))
+METHODS.register(Method("dff_sharp", "Control: DFF with one learned IDW power p (NAF's objective), no attention "
+                        "(is NAF's gain attention or sharpening?)", field="dff_sharp"))
 
 from naf_bench.methods import oracle as _oracle  # noqa: E402,F401  (registers "oracle")

@@ -4,6 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from naf_bench.errors import NafBenchError
+
+INIT_MODES = ("around_scene", "cone")
+"""Values of ``OptimConfig.init``."""
+
 
 @dataclass(frozen=True)
 class OptimConfig:
@@ -21,12 +26,33 @@ class OptimConfig:
     """Weight of E_spen (self-penetration of hand keypoints, m)."""
     w_pose: float = 0.01
     """Weight of E_pose (raw joint parameters beyond the soft limits)."""
+    normalise_feature_term: bool = True
+    """Divide E_feat by the field's own scale: its mean per-channel L1 difference between pairs of its support points,
+    what two unrelated scene points differ by. E_feat is then about 1 for an unrelated match whatever the backbone
+    (unit-length 48-d features give about 0.15 raw, so the fixed physics weights would outweigh the features); off:
+    the raw mean L1 of SparseDFF's code."""
+    init: str = "around_scene"
+    """Where the restarts start: "around_scene" (the paper's random initialisation: palms ``init_distance_min_m`` to
+    ``init_distance_max_m`` from the cloud's centre, anywhere over the arm's half of the table, palm towards the
+    cloud within ``init_aim_cone_deg``) or "cone" (within ``init_cone_deg`` of one approach, ``init_distance_m``
+    away: the narrow start demo synthesis uses)."""
+    init_distance_min_m: float = 0.20
+    """Least distance of an initial palm from the cloud's centre, "around_scene" (m)."""
+    init_distance_max_m: float = 0.30
+    """Greatest distance of an initial palm from the cloud's centre, "around_scene" (m)."""
+    init_min_elevation_deg: float = 20.0
+    """Initial palm directions from the centre lie at least this far above the horizontal, "around_scene" (degrees)."""
+    init_half_azimuth_deg: float = 90.0
+    """Initial palm directions lie within this azimuth of -x (the arm's side), "around_scene": 90 is the arm's
+    half of the table (degrees)."""
+    init_aim_cone_deg: float = 30.0
+    """The initial palm normal points at the cloud's centre within this angle, "around_scene" (degrees)."""
     init_distance_m: float = 0.15
-    """Distance of the initial palm from the cloud's centre (m)."""
+    """Distance of the initial palm from the cloud's centre, "cone" (m)."""
     init_cone_deg: float = 50.0
-    """Initial approach directions lie within this angle of the preferred one (degrees)."""
+    """Initial approach directions lie within this angle of the preferred one, "cone" (degrees)."""
     init_elevation_deg: float = 45.0
-    """Elevation above the horizontal of the preferred approach direction, which comes from -x (degrees)."""
+    """Elevation above the horizontal of the preferred approach direction, which comes from -x, "cone" (degrees)."""
     init_roll_deg: float = 45.0
     """Initial roll about the approach axis, uniform within +- this of "forearm towards the arm" (degrees)."""
     init_forearm_elevation_deg: float = 45.0
@@ -53,6 +79,16 @@ class OptimConfig:
     """Execute the lowest-energy restart whose grasp, pre-grasp and lift poses the arm reaches without touching the
     table, floor or pedestal (the lift test's own IK; no object geometry is used), instead of simply the lowest-energy
     one. Not in the paper, whose energy knows nothing of the arm; applied to every method alike."""
+
+    def __post_init__(self):
+        if self.init not in INIT_MODES:
+            raise NafBenchError(f"optim.init must be one of {', '.join(INIT_MODES)}, got {self.init!r}")
+        if not 0 < self.init_distance_min_m <= self.init_distance_max_m:
+            raise NafBenchError("optim.init_distance_min_m and init_distance_max_m must satisfy 0 < min <= max, got "
+                                f"{self.init_distance_min_m} and {self.init_distance_max_m}")
+        if not -90.0 <= self.init_min_elevation_deg < 90.0 or not 0.0 < self.init_half_azimuth_deg <= 180.0:
+            raise NafBenchError("optim.init_min_elevation_deg must lie in [-90, 90) and init_half_azimuth_deg in (0, 180], "
+                                f"got {self.init_min_elevation_deg} and {self.init_half_azimuth_deg}")
 
 
 @dataclass(frozen=True)

@@ -135,7 +135,7 @@ def energy_for(hand: HandModel, surface: SynthesisSurface, cfg: SynthesisConfig,
 def synthesise_candidates(hand: HandModel, surface: SynthesisSurface, cfg: SynthesisConfig,
                           generator: torch.Generator, table_z: float = 0.0) -> list[OptimResult]:
     """One round: ``cfg.restarts`` hands optimised against ``surface`` (world, m), returned lowest energy first."""
-    opt_cfg = OptimConfig(restarts=cfg.restarts, steps=cfg.steps, lr=cfg.lr, init_distance_m=cfg.init_distance_m,
+    opt_cfg = OptimConfig(restarts=cfg.restarts, steps=cfg.steps, lr=cfg.lr, init="cone", init_distance_m=cfg.init_distance_m,
                           init_cone_deg=cfg.init_cone_deg, init_elevation_deg=cfg.init_elevation_deg,
                           joint_lr_scale=cfg.joint_lr_scale)
     init = initial_params(hand, np.asarray(surface.part_points, np.float64).mean(axis=0), opt_cfg, generator)

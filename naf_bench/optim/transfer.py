@@ -9,20 +9,23 @@ the paper's feature-matching energy
 
 with ``E(beta)`` the L1 difference between the field's features at the
 hand's query points and the demo hand's, *averaged* over query points and
-channels (the paper writes the plain L1 norm; averaging only rescales it, and
-makes the weights 0.1 / 0.01 / 0.01 act on E_pen and E_spen in metres the
-same way whatever the feature width C), E_pen over the scene cloud, E_spen
-and E_pose from :mod:`naf_bench.hand.energies`.
+channels (SparseDFF's code takes the same mean; the paper writes the plain L1
+norm) and, by default (``normalise_feature_term``), divided by the field's own
+scale (:func:`feature_scale`: what two unrelated points of it differ by), so
+that the weights 0.1 / 0.01 / 0.01 on E_pen, E_spen and E_pose weigh the
+features alike for every backbone and field; E_pen over the scene cloud,
+E_spen and E_pose from :mod:`naf_bench.hand.energies`.
 
-Initialisation: the palm is put ``init_distance_m`` from the scene cloud's
-centre along a random direction within ``init_cone_deg`` of the preferred
-approach (from the arm's side, -x, and above: the UR10e stands beyond the
-table's -x edge), the palm normal (palm -y) facing the centre, the forearm
-pointing back up towards the arm within a random roll of ``init_roll_deg``,
-and the fingers near flat with a little noise. The initialisation is the same
-for every method. E_pen's points are the cloud plus, by default, a grid on
-the table top (``table_in_pen``): the features see no table, but the hand and
-its forearm must not enter it.
+Initialisation (``init``, the same for every method): by default
+"around_scene", the paper's random start: palms 20-30 cm from the cloud's
+centre, anywhere above the arm's half of the table (the UR10e stands beyond
+its -x edge), the palm normal (palm -y) towards the centre within a cone,
+the forearm pointing back up towards the arm within a random roll of
+``init_roll_deg``, and the fingers near flat with a little noise. "cone" is
+the narrow start demo synthesis uses: ``init_distance_m`` away along a
+direction within ``init_cone_deg`` of one approach. E_pen's points are the
+cloud plus, by default, a grid on the table top (``table_in_pen``): the
+features see no table, but the hand and its forearm must not enter it.
 """
 
 from __future__ import annotations
@@ -67,6 +70,8 @@ class OptimResult:
     """(restarts, 31) parameters every ``trajectory_every`` steps."""
     energy_history: list[list[float]] = field(default_factory=list)
     """Total energy of every restart every ``trajectory_every`` steps."""
+    feature_scale: float = 1.0
+    """What E_feat was divided by (:func:`feature_scale`; 1 when ``normalise_feature_term`` is off)."""
 
 
 def _rotation_facing(direction: torch.Tensor, roll: torch.Tensor, forearm_towards: np.ndarray) -> torch.Tensor:
@@ -111,15 +116,34 @@ def preferred_approach(elevation_deg: float) -> np.ndarray:
     return np.array([-math.cos(e), 0.0, math.sin(e)])
 
 
+def sample_half_dome(n: int, min_elevation_deg: float, half_azimuth_deg: float, generator: torch.Generator) -> torch.Tensor:
+    """``n`` unit vectors uniform (in area) over the part of the upper sphere at least ``min_elevation_deg`` above the
+    horizontal and within ``half_azimuth_deg`` of azimuth of -x (the arm's side of the table)."""
+    sin_lo = math.sin(math.radians(min_elevation_deg))
+    sin_e = sin_lo + (1.0 - sin_lo) * torch.rand(n, generator=generator, dtype=torch.float64)
+    azimuth = math.pi + (2 * torch.rand(n, generator=generator, dtype=torch.float64) - 1) * math.radians(half_azimuth_deg)
+    cos_e = torch.sqrt((1 - sin_e**2).clamp_min(0.0))
+    return torch.stack([cos_e * torch.cos(azimuth), cos_e * torch.sin(azimuth), sin_e], dim=1)
+
+
 def initial_params(hand: HandModel, centre: np.ndarray, cfg: OptimConfig, generator: torch.Generator, n: int | None = None) -> torch.Tensor:
-    """(n, 31) initial parameters around ``centre`` (world, m); see the module docstring."""
+    """(n, 31) initial parameters around ``centre`` (world, m), by ``cfg.init``; see the module docstring."""
     n = cfg.restarts if n is None else n
-    dirs = sample_directions(n, preferred_approach(cfg.init_elevation_deg), cfg.init_cone_deg, generator)
+    if cfg.init == "around_scene":
+        where = sample_half_dome(n, cfg.init_min_elevation_deg, cfg.init_half_azimuth_deg, generator)
+        distance = cfg.init_distance_min_m + (cfg.init_distance_max_m - cfg.init_distance_min_m) * torch.rand(
+            n, 1, generator=generator, dtype=torch.float64)
+        offsets = distance * where
+        # the palm looks at the centre within a cone: each facing direction drawn around its own position's
+        facing = torch.stack([sample_directions(1, d.numpy(), cfg.init_aim_cone_deg, generator)[0] for d in where])
+    else:
+        facing = sample_directions(n, preferred_approach(cfg.init_elevation_deg), cfg.init_cone_deg, generator)
+        offsets = cfg.init_distance_m * facing
     # the forearm starts pointing back up towards the arm (the table is not in the cloud, so nothing in the
     # energy keeps an arm-mounted hand's forearm out of it); the roll varies within +-init_roll_deg
     roll = (2 * torch.rand(n, generator=generator, dtype=torch.float64) - 1) * math.radians(cfg.init_roll_deg)
-    rot = _rotation_facing(dirs, roll, preferred_approach(cfg.init_forearm_elevation_deg))
-    pos = torch.as_tensor(np.asarray(centre, dtype=np.float64))[None] + cfg.init_distance_m * dirs
+    rot = _rotation_facing(facing, roll, preferred_approach(cfg.init_forearm_elevation_deg))
+    pos = torch.as_tensor(np.asarray(centre, dtype=np.float64))[None] + offsets
     lo, hi = hand.lower.double(), hand.upper.double()
     flat_fraction = ((0.0 - lo) / (hi - lo)).clamp(cfg.init_joint_margin, 1 - cfg.init_joint_margin)
     start = (lo + (hi - lo) * flat_fraction).expand(n, -1)
@@ -232,12 +256,28 @@ def table_points(scene_points: np.ndarray, cfg: OptimConfig, half_extent_m: floa
     return np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1).astype(np.float32)
 
 
+def feature_scale(field_fn: FieldFn, points: np.ndarray, pairs: int = 512) -> float:
+    """What two unrelated points of a field differ by: the mean per-channel L1 difference of the field's features
+    between ``pairs`` pairs of ``points`` (world, m), each point of an evenly spread subsample paired with the one
+    half the subsample away. Deterministic (no random draw), and the same rule for every field and backbone."""
+    sample = subsample(np.asarray(points, dtype=np.float32), 2 * pairs)
+    half = len(sample) // 2
+    if half == 0:
+        return 1.0
+    with torch.no_grad():
+        f = field_fn(torch.as_tensor(sample[: 2 * half])[None])[0]
+        scale = float((f[:half] - f[half:]).abs().mean())
+    return scale if math.isfinite(scale) and scale > 0 else 1.0
+
+
 def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Tensor, scene_points: np.ndarray,
-                   cfg: OptimConfig, generator: torch.Generator) -> OptimResult:
+                   cfg: OptimConfig, generator: torch.Generator, support_points: np.ndarray | None = None) -> OptimResult:
     """Optimise hands in a test scene so their query-point features match the demo's (paper Eq. 6-7).
 
     ``field_fn``: the test scene's feature field; ``target_features``: (1, Q, C)
-    from :func:`demo_features`; ``scene_points``: the test scene's cloud (N, 3), world, m.
+    from :func:`demo_features`; ``scene_points``: the test scene's cloud (N, 3), world, m;
+    ``support_points``: the points the field reads (default: its ``support_points``, else ``scene_points``), where
+    :func:`feature_scale` measures the field's scale when ``cfg.normalise_feature_term``.
     """
     pen = subsample(np.asarray(scene_points, dtype=np.float32), cfg.pen_points)
     if cfg.table_in_pen:
@@ -246,13 +286,16 @@ def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Te
     centre = np.asarray(scene_points, dtype=np.float64).mean(axis=0)
     init = initial_params(hand, centre, cfg, generator)
     target = target_features.to(hand.dtype)
+    if support_points is None:  # a FeatureField says which points it reads; a bare function gets the cloud
+        support_points = getattr(field_fn, "support_points", scene_points)
+    scale = feature_scale(field_fn, support_points) if cfg.normalise_feature_term else 1.0
 
     def energy(state: HandState):
         feats = field_fn(hand.query_points(state))
-        e_feat = (feats - target).abs().mean(dim=(-1, -2))
+        e_feat = (feats - target).abs().mean(dim=(-1, -2)) / scale
         terms = physics_terms(hand, state, pen_pts, cfg)
         terms["feature"] = e_feat
         total = e_feat + cfg.w_pen * terms["pen"] + cfg.w_spen * terms["spen"] + cfg.w_pose * terms["pose"]
         return total, terms
 
-    return optimise_hands(hand, init, energy, cfg)
+    return dataclasses.replace(optimise_hands(hand, init, energy, cfg), feature_scale=scale)

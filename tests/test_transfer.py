@@ -1,0 +1,106 @@
+"""Grasp transfer's initialisation and the scale of its feature term (naf_bench.optim.transfer)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from naf_bench.errors import NafBenchError
+from naf_bench.fields.config import IDWConfig
+from naf_bench.fields.idw import IDWField
+from naf_bench.hand.model import HandModel
+from naf_bench.optim.config import OptimConfig
+from naf_bench.optim.transfer import feature_scale, initial_params, transfer_grasp
+
+CENTRE = np.array([0.05, -0.02, 0.06])
+
+
+@pytest.fixture(scope="module")
+def hand() -> HandModel:
+    return HandModel()
+
+
+def _palms(hand, cfg, n=200, seed=0):
+    params = initial_params(hand, CENTRE, cfg, torch.Generator().manual_seed(seed), n=n)
+    pos, rot, _ = hand.unpack(params)
+    return pos.double().numpy(), rot.double().numpy()
+
+
+def test_around_scene_start_puts_palms_20_to_30_cm_away_over_the_arms_half_facing_the_cloud(hand):
+    cfg = OptimConfig()
+    assert cfg.init == "around_scene"
+    pos, rot = _palms(hand, cfg)
+    offset = pos - CENTRE
+    distance = np.linalg.norm(offset, axis=1)
+    assert distance.min() >= cfg.init_distance_min_m - 1e-5 and distance.max() <= cfg.init_distance_max_m + 1e-5
+    assert distance.max() - distance.min() > 0.08  # the whole band is used, not one radius
+    elevation = np.degrees(np.arcsin(offset[:, 2] / distance))
+    assert elevation.min() >= cfg.init_min_elevation_deg - 1e-3
+    assert np.all(offset[:, 0] <= 1e-6)  # the arm's (-x) half of the table
+    assert offset[:, 1].min() < -0.1 and offset[:, 1].max() > 0.1  # both sides of the arm's axis
+    normal = -rot[:, :, 1]  # the palm normal is palm -y
+    to_centre = -offset / distance[:, None]
+    aim = np.degrees(np.arccos(np.clip((normal * to_centre).sum(1), -1, 1)))
+    assert aim.max() <= cfg.init_aim_cone_deg + 0.5
+    assert aim.mean() > 5.0  # aimed within a cone, not exactly
+
+
+def test_cone_start_keeps_the_narrow_start_of_demo_synthesis(hand):
+    cfg = OptimConfig(init="cone")
+    pos, rot = _palms(hand, cfg)
+    np.testing.assert_allclose(np.linalg.norm(pos - CENTRE, axis=1), cfg.init_distance_m, atol=1e-5)
+    approach = np.array([-math.cos(math.radians(cfg.init_elevation_deg)), 0.0, math.sin(math.radians(cfg.init_elevation_deg))])
+    off_axis = np.degrees(np.arccos(np.clip((pos - CENTRE) @ approach / cfg.init_distance_m, -1, 1)))
+    assert off_axis.max() <= cfg.init_cone_deg + 0.5
+
+
+def test_initialisation_is_deterministic_under_the_same_generator(hand):
+    a = _palms(hand, OptimConfig(), n=10, seed=3)
+    b = _palms(hand, OptimConfig(), n=10, seed=3)
+    c = _palms(hand, OptimConfig(), n=10, seed=4)
+    np.testing.assert_array_equal(a[0], b[0])
+    assert not np.allclose(a[0], c[0])
+
+
+@pytest.mark.parametrize("bad", [{"init": "random"}, {"init_distance_min_m": 0.3, "init_distance_max_m": 0.2},
+                                 {"init_half_azimuth_deg": 0.0}], ids=["unknown-mode", "min-above-max", "no-azimuth"])
+def test_bad_initialisation_settings_are_refused_with_what_is_allowed(bad):
+    with pytest.raises(NafBenchError, match="optim.init"):
+        OptimConfig(**bad)
+
+
+def _field(scale=1.0, n=600, seed=0):
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(-0.05, 0.05, (n, 3)) + CENTRE
+    feats = rng.normal(size=(n, 16))
+    feats /= np.linalg.norm(feats, axis=1, keepdims=True)
+    return IDWField(pts, scale * feats, IDWConfig()), pts
+
+
+def test_feature_scale_is_what_unrelated_points_differ_by_and_scales_with_the_features():
+    field, pts = _field()
+    s = feature_scale(field, pts)
+    # two independent random unit 16-d vectors: E|a_c - b_c| = sqrt(2/16) * sqrt(2/pi) per channel, about 0.28
+    assert abs(s - math.sqrt(2 / 16) * math.sqrt(2 / math.pi)) < 0.03
+    assert feature_scale(_field(scale=10.0)[0], pts) == pytest.approx(10 * s, rel=1e-4)
+
+
+def test_normalised_feature_term_makes_the_optimisation_blind_to_the_backbones_feature_scale(hand):
+    cfg = OptimConfig(restarts=2, steps=3)
+    results = []
+    for scale in (1.0, 10.0):
+        field, pts = _field(scale)
+        target = field(torch.as_tensor(pts[:hand.query_points(hand.forward(initial_params(
+            hand, CENTRE, cfg, torch.Generator().manual_seed(0), n=1))).shape[1]], dtype=torch.float32)[None]).detach()
+        results.append(transfer_grasp(hand, field, target, pts, cfg, torch.Generator().manual_seed(0)))
+    small, large = results
+    assert large.feature_scale == pytest.approx(10 * small.feature_scale, rel=1e-4)
+    assert large.terms["feature"] == pytest.approx(small.terms["feature"], rel=1e-3)
+    np.testing.assert_allclose(large.position, small.position, atol=1e-5)
+    raw = transfer_grasp(hand, field, target, pts, dataclasses.replace(cfg, normalise_feature_term=False),
+                         torch.Generator().manual_seed(0))
+    assert raw.feature_scale == 1.0
