@@ -131,7 +131,7 @@ def test_the_control_methods_are_registered_and_build_their_fields(scenes, train
         field = method.build_field(scenes[2], cfg, trained[name])
         q = torch.tensor(scenes[2].points[:10] + 0.01)
         assert field(q[None]).shape == (1, 10, scenes[2].dim)
-    for name in ("naf", "naf_idw_residual", "dff_sharp"):  # each exposes the weights that make its output
+    for name in ("dff", "naf", "naf_idw_residual", "dff_sharp"):  # each exposes the weights that make its output
         field = FIELDS.get(name).build(scenes[2], FAST, trained[name])
         w = field.weights(q)
         assert w.shape == (10, len(field.support_points))
