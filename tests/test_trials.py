@@ -19,6 +19,8 @@ from naf_bench.paths import PROJECT_ROOT
 # A tiny row on the primitives scene: one pre-training scene, the committed smoke demo, few optimisation steps.
 ROW = Row("test/primitives", "scene", (SceneRef("primitives", 1),), "primitives_cylinder", "primitives", (0, 1), {})
 QUIET = {"progress": False, "log": lambda s: None}
+TRANSFER_METHODS = [m for m in METHODS.names() if not METHODS.get(m).uses_ground_truth]
+"""Every registered method that transfers by its field (the paper's three and the controls), not the oracle."""
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +28,7 @@ def tiny_config(tmp_path_factory):
     cache = tmp_path_factory.mktemp("cache")
     return apply_overrides(BenchConfig(), [
         "optim.steps=4", "optim.restarts=2", "fields.naf.iterations=3", "fields.sparsedff.iterations=3",
-        f"fields.cache_dir={cache}",
+        "fields.naf_idw_residual.iterations=3", "fields.dff_sharp.iterations=3", f"fields.cache_dir={cache}",
     ])
 
 
@@ -34,7 +36,7 @@ def tiny_config(tmp_path_factory):
 def contexts(tiny_config):
     from naf_bench.eval.trials import prepare_row
 
-    return {m: prepare_row(ROW, m, tiny_config) for m in ("naf", "sparsedff", "dff")}
+    return {m: prepare_row(ROW, m, tiny_config) for m in TRANSFER_METHODS}
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +65,7 @@ def _committed_record(kind: str = "records") -> dict:
     return read_record(next(iter(sorted(base.rglob("seed_*.json")))))
 
 
-@pytest.mark.parametrize("method", ["naf", "sparsedff", "dff"], ids=["naf", "sparsedff", "dff"])
+@pytest.mark.parametrize("method", TRANSFER_METHODS, ids=TRANSFER_METHODS)
 def test_tiny_end_to_end_trial_reaches_a_lift_outcome(seed0_records, tiny_config, method):
     from naf_bench.scene.tasks import scene_for
 
