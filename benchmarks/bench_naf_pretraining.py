@@ -117,7 +117,7 @@ def costs(scene, fields_cfg, rounds: int) -> dict:
     fields["dff_sharp"] = sharp.SharpIDWField(sharp.SharpIDW(1.5, fields_cfg.idw.eps_m2), pts, feats, chunk)
     rk = residual.key_subset(scene.points, fields_cfg.naf_idw_residual.key_points)
     rdec = residual.IDWResidualDecoder(scene.dim, fields_cfg.naf_idw_residual, fields_cfg.idw.eps_m2, torch.Generator().manual_seed(0))
-    fields["naf_idw_residual (512 keys)"] = residual.IDWResidualField(rdec, scene.points[rk], scene.fused_features[rk], chunk)
+    fields["naf_idw_residual (512 keys)"] = core.NAFField(rdec, scene.points[rk], scene.fused_features[rk], chunk)
     q = query_points(scene.points, np.random.default_rng(0))
 
     def run(field):

@@ -731,9 +731,10 @@ def keypoint_retrieval_accuracy(field_a, field_b, points_a: torch.Tensor, points
 
 
 class NAFField(FeatureField):
-    """A frozen decoder over one scene's support: queries (Q, 3) -> f_D (Q, C)."""
+    """A frozen decoder over one scene's support: queries (Q, 3) -> f_D (Q, C). Any decoder with ``prepare``,
+    ``query``, ``attention_weights`` and ``feature_dim`` (this module's, or the ``naf_idw_residual`` control's)."""
 
-    def __init__(self, decoder: NAFDecoder, points: np.ndarray, features: np.ndarray, chunk_pairs: int, device: str = "cpu"):
+    def __init__(self, decoder: nn.Module, points: np.ndarray, features: np.ndarray, chunk_pairs: int, device: str = "cpu"):
         self.device = torch.device(device)
         self.decoder = decoder.to(self.device).eval().requires_grad_(False)
         self.chunk_pairs = chunk_pairs

@@ -218,27 +218,6 @@ def pretrain(scenes: list[tuple[np.ndarray, np.ndarray]], cfg: NAFIDWResidualCon
     return decoder, log
 
 
-class IDWResidualField(FeatureField):
-    """A frozen decoder over one scene's key points: queries (Q, 3) -> f_D (Q, C)."""
-
-    def __init__(self, decoder: IDWResidualDecoder, points: np.ndarray, features: np.ndarray, chunk_pairs: int, device: str = "cpu"):
-        self.device = torch.device(device)
-        self.decoder = decoder.to(self.device).eval().requires_grad_(False)
-        self.chunk_pairs = chunk_pairs
-        self.support_points = np.asarray(points, dtype=np.float32)
-        with torch.no_grad():
-            self.keys = self.decoder.prepare(torch.as_tensor(self.support_points, device=self.device),
-                                             torch.as_tensor(np.asarray(features, dtype=np.float32), device=self.device))
-        self.dim = decoder.feature_dim
-
-    def query(self, points: torch.Tensor) -> torch.Tensor:
-        return self.decoder.query(points, self.keys, self.chunk_pairs)
-
-    def weights(self, points: torch.Tensor) -> torch.Tensor:
-        with torch.no_grad():
-            return self.decoder.attention_weights(points.to(self.device, torch.float32), self.keys)
-
-
 @FIELDS.register
 class NAFIDWResidualKind(FieldKind):
     name = "naf_idw_residual"
@@ -268,4 +247,4 @@ class NAFIDWResidualKind(FieldKind):
         if decoder.feature_dim != scene.dim:
             raise NafBenchError(f"naf_idw_residual decoder was trained on {decoder.feature_dim}-channel features, the scene has {scene.dim}")
         keep = key_subset(scene.points, decoder.cfg.key_points)
-        return IDWResidualField(decoder, scene.points[keep], scene.fused_features[keep], cfg.idw.chunk_pairs, device)
+        return core.NAFField(decoder, scene.points[keep], scene.fused_features[keep], cfg.idw.chunk_pairs, device)
