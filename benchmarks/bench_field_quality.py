@@ -47,8 +47,6 @@ def offset_queries(points: np.ndarray, offset_m: float, rng: np.random.Generator
 def target_shares(field, featured, part_names, seed: int) -> dict[str, float] | None:
     """Mean weight share on the target object and on its demo part for queries at each of OFFSETS_M; None if the
     field does not expose its weights."""
-    if not hasattr(field, "weights"):
-        return None
     feats, scene = featured.features, featured.sensed.scene
     on_object = feats.object_ids == scene.object_index(scene.target)
     on_part = on_object & np.isin(feats.part_ids, [PART_NAMES.index(p) for p in part_names])
@@ -59,7 +57,10 @@ def target_shares(field, featured, part_names, seed: int) -> dict[str, float] | 
     out = {}
     with torch.no_grad():
         for off in OFFSETS_M:
-            w = field.weights(offset_queries(feats.points[on_part], off, rng)).double().numpy()
+            try:
+                w = field.weights(offset_queries(feats.points[on_part], off, rng)).double().numpy()
+            except NotImplementedError:  # a plug-in field that does not expose its weights: no share column
+                return None
             out[f"object@{off * 100:.0f}cm"] = float(w[:, sup_object].sum(1).mean())
             out[f"part@{off * 100:.0f}cm"] = float(w[:, sup_part].sum(1).mean())
     return out
