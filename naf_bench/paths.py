@@ -1,12 +1,44 @@
-"""Where the project's data lives: one definition of each folder (the package is installed editable from the repository)."""
+"""Where the project's data lives: one definition of each folder.
+
+The data (task files, demos, the paper's experiments, generated assets) is found,
+in order, in $NAF_BENCH_DATA_DIR (a folder holding ``tasks/``, ``experiments/`` and
+``assets/``, e.g. a checkout of the repository); in the repository this package was
+installed from (an editable install, or running from a checkout); and in the copy a
+wheel installs under ``<prefix>/share/naf-bench``. The choice is made once, at import.
+"""
 
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-"""The repository root (the folder above the package)."""
+DATA_DIR_VARIABLE = "NAF_BENCH_DATA_DIR"
+"""Environment variable naming a data folder that overrides the checkout and the installed copy."""
+
+
+def _is_data_root(folder: Path) -> bool:
+    return (folder / "tasks").is_dir() and (folder / "experiments").is_dir()
+
+
+def find_data_root() -> Path:
+    """The folder holding ``tasks/``, ``experiments/`` and ``assets/`` (see the module docstring for the order).
+
+    Falls back to the checkout location even when it lacks the data, so that a
+    missing task folder is reported by the code that needs it, with its path.
+    """
+    checkout = Path(__file__).resolve().parents[1]
+    own = os.environ.get(DATA_DIR_VARIABLE)
+    candidates = [Path(own).expanduser()] if own else []
+    candidates += [checkout, Path(sys.prefix) / "share" / "naf-bench"]
+    for folder in candidates:
+        if _is_data_root(folder):
+            return folder
+    return checkout
+
+
+PROJECT_ROOT = find_data_root()
+"""The data root: the repository root in a checkout (see :func:`find_data_root`)."""
 TASKS_DIR = PROJECT_ROOT / "tasks"
 """Task files (``*.toml``, one task each; tasks/README.md documents the format)."""
 DEMOS_DIR = TASKS_DIR / "demos"
