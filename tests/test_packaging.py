@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -63,8 +64,12 @@ def test_data_root_prefers_the_variable_then_the_checkout(tmp_path, monkeypatch)
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("wheel")
+    build = REPO / "build"
+    had_build = build.exists()
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(out), str(REPO)],
                    check=True, capture_output=True, timeout=300)
+    if not had_build:  # setuptools builds in the tree; leave it as it was
+        shutil.rmtree(build, ignore_errors=True)
     (built,) = out.glob("naf_bench-*.whl")
     return built
 
@@ -83,7 +88,7 @@ def test_installed_wheel_lists_and_renders_outside_the_checkout(wheel, tmp_path)
     environment's site-packages, then run the CLI from a folder outside the repository."""
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--prefix", str(venv), str(wheel)],
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--ignore-installed", "--prefix", str(venv), str(wheel)],
                    check=True, capture_output=True, timeout=300)
     python = venv / "bin" / "python"
     site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
@@ -100,6 +105,8 @@ def test_installed_wheel_lists_and_renders_outside_the_checkout(wheel, tmp_path)
     found = subprocess.run([str(python), "-c", "import naf_bench.paths as p; print(p.PROJECT_ROOT)"], cwd=where, env=env,
                            capture_output=True, text=True, check=True).stdout.strip()
     assert Path(found) == venv / "share" / "naf-bench", f"data found in {found}, not in the installed copy"
+    mine = subprocess.run([sys.executable, "-m", "pip", "show", "-q", "naf-bench"], capture_output=True)
+    assert mine.returncode == 0, "installing the wheel elsewhere must leave this environment's naf-bench installed"
     render = subprocess.run([str(python), "-m", "naf_bench", "render", "--task", "primitives", "--seed", "0", "--out", "shots"],
                             cwd=where, env=env, capture_output=True, text=True, timeout=300)
     assert render.returncode == 0, render.stderr

@@ -23,6 +23,7 @@ BLOCK_SOURCES = {
     "summary": ("summary.md", None),
     "summary-all": ("summary.md", "| all |"),
     "comparison": ("comparison.md", None),
+    "paired": ("paired.md", None),
     "ablation": ("ablation.md", None),
     "sweeps": ("sweeps.md", None),
 }

@@ -17,6 +17,7 @@ import numpy as np
 
 from naf_bench.eval.comparison import comparison_markdown, count, rate_cell
 from naf_bench.eval.experiments import TABLES, Experiments
+from naf_bench.eval.paired import paired_markdown
 from naf_bench.eval.readme_blocks import refresh_readmes
 from naf_bench.eval.records import load_records
 from naf_bench.io import atomic_write_bytes
@@ -215,7 +216,8 @@ def write_tables(experiments: Experiments, results: Path) -> list[Path]:
             path = out / f"{table}{suffix}"
             atomic_write_bytes(path, text.encode())
             written.append(path)
-    for name, text in (("summary.md", summary_markdown(experiments, records)), ("comparison.md", comparison_markdown(experiments, groups))):
+    for name, text in (("summary.md", summary_markdown(experiments, records)), ("comparison.md", comparison_markdown(experiments, groups)),
+                       ("paired.md", paired_markdown(experiments, groups))):
         path = out / name
         atomic_write_bytes(path, text.encode())
         written.append(path)
