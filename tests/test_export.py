@@ -61,3 +61,32 @@ def test_exported_grasp_keyframe_puts_the_palm_at_the_recorded_grasp(tmp_path):
     mujoco.mj_forward(model, data)
     grasp = json.loads(record.read_text())["grasp"]
     np.testing.assert_allclose(data.body(HAND_ROOT_BODY).xpos, grasp["position"], atol=2e-3)
+
+
+def test_committed_robot_compiles_alone_and_matches_what_the_export_command_builds_now(tmp_path):
+    from naf_bench.scene.export import COMMITTED_ROBOT, LICENCE_NAME, MESH_FOLDER
+
+    committed = mujoco.MjModel.from_xml_path(str(COMMITTED_ROBOT))
+    assert int(np.sum(committed.jnt_type == mujoco.mjtJoint.mjJNT_HINGE)) >= 30
+    # the documented command (naf_bench.scene.export), into a fresh folder
+    assert main(["export", "--robot-only", "--free-wrist", "--out", str(tmp_path / "now")]) == 0
+    now = mujoco.MjModel.from_xml_path(str(tmp_path / "now" / COMMITTED_ROBOT.name))
+    for count in ("nbody", "njnt", "ngeom", "nmesh", "nu"):
+        assert getattr(committed, count) == getattr(now, count), count
+    for kind, n in (("body", now.nbody), ("joint", now.njnt), ("geom", now.ngeom), ("mesh", now.nmesh)):
+        assert [getattr(committed, kind)(i).name for i in range(n)] == [getattr(now, kind)(i).name for i in range(n)], kind
+    np.testing.assert_allclose(committed.body_pos, now.body_pos, atol=1e-9)
+    np.testing.assert_allclose(committed.jnt_range, now.jnt_range, atol=1e-9)
+    np.testing.assert_allclose(committed.mesh_vert, now.mesh_vert, atol=1e-6)
+    assert (COMMITTED_ROBOT.parent / MESH_FOLDER / LICENCE_NAME).is_file()  # the meshes' licence notice travels with them
+    meshes = sum(p.stat().st_size for p in (COMMITTED_ROBOT.parent / MESH_FOLDER).iterdir())
+    assert meshes < 3_000_000  # a few MB at most in the repository
+
+
+def test_export_copies_the_licence_notice_of_the_hand_meshes(tmp_path):
+    from naf_bench.hand.mjcf import gymnasium_assets_dir
+    from naf_bench.scene.export import LICENCE_NAME, MESH_FOLDER
+
+    assert main(["export", "--robot-only", "--out", str(tmp_path / "r")]) == 0
+    copied = tmp_path / "r" / MESH_FOLDER / LICENCE_NAME
+    assert copied.read_bytes() == (gymnasium_assets_dir() / LICENCE_NAME).read_bytes()

@@ -273,6 +273,8 @@ class LiftTest:
         palm = self.index.hand_root_body_id
         joint_ids = [self.world.model.joint(n).id for n in ARM_JOINTS + HAND_JOINTS]
         joint_adr = self.world.model.jnt_qposadr[joint_ids]
+        if recording is not None:  # every link's pose, the scene's geometry, the contacts' force directions
+            recording.attach(self.world, self.target)
 
         def sampler() -> None:
             contacts = self._sensor.contacts()

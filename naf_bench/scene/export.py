@@ -6,7 +6,14 @@ gymnasium-robotics package, named relative to that package's folder. The
 export copies every referenced mesh file into ``OUT/meshes/``, points the
 compiler's ``meshdir`` there and writes ``OUT/scene.xml``, so the folder can be
 moved, opened with ``python -m mujoco.viewer --mjcf OUT/scene.xml`` or loaded
-with :func:`mujoco.MjModel.from_xml_path`.
+with :func:`mujoco.MjModel.from_xml_path`. The licence notice that the mesh files'
+package keeps with them (the nearest ``LICENSE.md`` above a mesh file) is copied
+beside them, as that notice asks.
+
+The complete robot (UR10e arm and Shadow Hand, both wrist joints free: 30 hinges)
+is committed as :data:`COMMITTED_ROBOT`, written by
+``naf-bench export --robot-only --free-wrist --out assets/shadow_ur10e``;
+``tests/test_export.py`` checks that it still matches what that command builds.
 """
 
 from __future__ import annotations
@@ -19,9 +26,27 @@ import mujoco
 
 from naf_bench.errors import NafBenchError
 from naf_bench.io import atomic_write_bytes
+from naf_bench.paths import ASSETS_DIR
 
 MESH_FOLDER = "meshes"
 """Sub-folder of the export that holds the copied mesh files."""
+
+LICENCE_NAME = "LICENSE.md"
+"""Name of the licence notice looked for above each mesh file and copied into the mesh folder."""
+
+LICENCE_LEVELS = 3
+"""How many folders above a mesh file's own folder are searched for its licence notice."""
+
+COMMITTED_ROBOT = ASSETS_DIR / "shadow_ur10e" / "robot.xml"
+"""The complete robot, arm and hand with free wrist, as one MJCF (its meshes in ``meshes/`` beside it)."""
+
+
+def _licence_of(mesh_file: Path) -> Path | None:
+    """The nearest licence notice in the mesh file's folder or up to :data:`LICENCE_LEVELS` folders above it."""
+    for folder in list(mesh_file.resolve().parents)[:LICENCE_LEVELS + 1]:
+        if (folder / LICENCE_NAME).is_file():
+            return folder / LICENCE_NAME
+    return None
 
 
 def _find(name: str, search: list[Path]) -> Path:
@@ -57,6 +82,10 @@ def export_spec(spec: mujoco.MjSpec, out: Path, mesh_folders: Iterable[Path] = (
         (out / MESH_FOLDER).mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, out / MESH_FOLDER / target)
         mesh.file = target
+    # one notice per distinct licence file, in a fixed order: LICENSE.md, then LICENSE-2.md, ...
+    licences = sorted({str(lic) for lic in map(_licence_of, map(Path, copied)) if lic is not None})
+    for i, licence in enumerate(licences):
+        shutil.copyfile(licence, out / MESH_FOLDER / (LICENCE_NAME if i == 0 else f"LICENSE-{i + 1}.md"))
     spec.meshdir = MESH_FOLDER
     if keyframe_qpos is not None:
         spec.add_key(name="exported", qpos=list(map(float, keyframe_qpos)))
