@@ -66,3 +66,24 @@ def test_records_round_trip(tmp_path):
     path.write_text("{broken")
     with pytest.raises(NafBenchError, match="cannot read trial record"):
         read_record(path)
+
+
+def test_generalisation_seeds_are_read_and_must_be_held_out():
+    data = _minimal()
+    data["generalisation"] = {"seeds": [50, 51]}
+    assert parse_experiments(data, "exp.toml").generalisation_seeds == (50, 51)
+    data["generalisation"] = {"seeds": [0, 51]}  # seed 0 is the row's own
+    with pytest.raises(NafBenchError, match=r"\[generalisation\].*\[0\] are also table seeds"):
+        parse_experiments(data, "exp.toml")
+    data["generalisation"] = {"seeds": []}
+    with pytest.raises(NafBenchError, match="needs at least one seed"):
+        parse_experiments(data, "exp.toml")
+
+
+def test_the_paper_file_holds_ten_generalisation_seeds_disjoint_from_every_use():
+    exp = load_experiments()
+    held_out = set(exp.generalisation_seeds)
+    assert len(held_out) == 10
+    used = {s for r in exp.rows for s in r.seeds} | set(exp.ablation.seeds)
+    used |= {ref.seed for r in exp.rows for ref in r.pretrain} | {d.seed for d in exp.demos}
+    assert not held_out & used

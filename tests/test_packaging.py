@@ -78,6 +78,7 @@ def test_wheel_carries_the_tasks_demos_experiments_and_assets(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     share = [n.split("/data/share/naf-bench/", 1)[1] for n in names if "/data/share/naf-bench/" in n]
     for needed in ("tasks/monkey_in_context.toml", "tasks/demos/monkey_back.json", "experiments/paper.toml",
+                   "assets/shadow_ur10e/robot.xml", "assets/shadow_ur10e/meshes/palm.stl",
                    "assets/objects/index.json", "assets/shadow_ur10e/ur10e.xml"):
         assert needed in share, f"{needed} missing from the wheel"
     assert any(n.startswith("naf_bench/cli.py") for n in names)

@@ -94,6 +94,8 @@ class Experiments:
     ablation: Ablation
     demos: tuple[DemoSpec, ...] = ()
     feature_ablation: FeatureAblation | None = None
+    generalisation_seeds: tuple[int, ...] = ()
+    """Held-out trial seeds, the same for every row (``[generalisation]``): chosen once, never tuned on."""
 
     def demo(self, name: str) -> DemoSpec:
         for d in self.demos:
@@ -120,6 +122,15 @@ class _ExperimentsFile:
     ablation: dict
     demo: tuple[dict, ...] = ()
     feature_ablation: dict | None = None
+    generalisation: dict | None = None
+
+
+@dataclass(frozen=True)
+class _Generalisation:
+    """``[generalisation]``: the held-out seed set."""
+
+    seeds: tuple[int, ...]
+    """Trial seeds run on every row for the generalisation table; disjoint from every row's own seeds."""
 
 
 def _source(where: str) -> Source:
@@ -165,7 +176,16 @@ def parse_experiments(data: dict, source: str) -> Experiments:
     feature_ablation = None
     if doc.feature_ablation is not None:
         feature_ablation = _feature_ablation(doc.feature_ablation, set(names), f"{source}: [feature_ablation]")
-    return Experiments(rows, ablation, demos, feature_ablation)
+    generalisation: tuple[int, ...] = ()
+    if doc.generalisation is not None:
+        where = f"{source}: [generalisation]"
+        generalisation = read_section(_Generalisation, doc.generalisation, "", _source(where)).seeds
+        if not generalisation:
+            raise _source(where).error("seeds", "needs at least one seed")
+        used = sorted(set(generalisation) & {s for r in rows for s in r.seeds})
+        if used:  # held out means never run as a table seed (so never looked at while tuning)
+            raise _source(where).error("seeds", f"{used} are also table seeds; held-out seeds must be new")
+    return Experiments(rows, ablation, demos, feature_ablation, generalisation)
 
 
 def _feature_ablation(table: dict, row_names: set[str], where: str) -> FeatureAblation:

@@ -234,15 +234,19 @@ def write_tables(experiments: Experiments, results: Path) -> list[Path]:
     return written + refresh_readmes(results)
 
 
-def run_tables(rows, methods, cfg, out: Path, options, trials: int | None = None, log=print):
+def run_tables(rows, methods, cfg, out: Path, options, trials: int | None = None, log=print,
+               seeds: tuple[int, ...] | None = None):
     """Run (or finish: existing records of the same settings are kept) every ``row`` x ``method``, ``trials`` seeds a row
-    (default: the row's own seeds), as one sweep on ``options.workers`` processes (``options`` is a
+    (default: the row's own seeds, or ``seeds`` for every row when given), as one sweep on ``options.workers`` processes (``options`` is a
     :class:`naf_bench.eval.options.RunOptions`); its wall time goes to ``out/sweeps/`` (:func:`sweeps_markdown`).
     The :class:`naf_bench.eval.runs.SweepResult`."""
     from naf_bench.eval.runs import SweepGroup, run_sweep, summarise
 
-    groups = [SweepGroup(row, method, tuple(row.seeds[:trials]) if trials else tuple(row.seeds))
-              for row in rows for method in methods]
+    def row_seeds(row) -> tuple[int, ...]:
+        own = tuple(seeds) if seeds else tuple(row.seeds)
+        return own[:trials] if trials else own
+
+    groups = [SweepGroup(row, method, row_seeds(row)) for row in rows for method in methods]
     result = run_sweep(groups, cfg, out, resume=True, workers=options.workers, threads=options.threads,
                        device=options.device, plugins=options.plugins, log=log, sweep_log=Path(out) / SWEEPS_DIR,
                        group_done=lambda g, records: log(f"{g.method:>9} | {g.row.name}: {summarise(records)}"))
