@@ -317,7 +317,7 @@ def _check_method(name: str) -> None:
 
 
 @app.command("run")
-@run_options("backbone", "device", "workers", "threads", "plugins", "overrides")
+@run_options("backbone", "device", "workers", "threads", "executor", "ray_address", "plugins", "overrides")
 def run_cmd(
     task: str = typer.Option("monkey_in_context", "--task", help="Test task; its first table row is run (see `naf-bench list`)."),
     method: str = typer.Option("naf", "--method", help="Method: naf, sparsedff, dff, oracle (the ceiling: ground truth), or one a --plugin registers."),
@@ -348,19 +348,22 @@ def run_cmd(
         ensure_writable_dir(record)
     typer.echo(f"row {row.name}: method {method}, backbone {cfg.features.backbone}, seeds {seeds[0]}..{seeds[-1]}")
     records = run_row(row, method, seeds, cfg, out, resume=resume, workers=options.workers, threads=options.threads,
-                      device=options.device, record_dir=record, plugins=options.plugins, log=typer.echo)
+                      device=options.device, record_dir=record, plugins=options.plugins, log=typer.echo,
+                      executor=options.executor, ray_address=options.ray_address)
     typer.echo(f"{method} on {row.name}: {summarise(records)}")
     typer.echo(f"records in {out / 'records'}")
 
 
 @app.command("tables")
-@run_options("backbone", "device", "workers", "threads", "plugins", "overrides")
+@run_options("backbone", "device", "workers", "threads", "executor", "ray_address", "plugins", "overrides")
 def tables_cmd(
     methods: Optional[List[str]] = typer.Option(None, "--method", help="Methods to run (default: oracle, naf, sparsedff, dff)."),
     rows: Optional[List[str]] = typer.Option(None, "--row", help="Rows to run (default: all eleven)."),
+    first_rows: Optional[int] = typer.Option(None, "--rows", help="Run only the first N of the rows (a quick check: --rows 1 --trials 2)."),
     trials: Optional[int] = typer.Option(None, "--trials", help="Trials per row (default: the row's 10)."),
     out: Path = typer.Option(Path("results"), "--out", help="Results folder (records, tables)."),
     rebuild_only: bool = typer.Option(False, "--rebuild-only", help="Run nothing: rebuild the tables from the records."),
+    generalisation: bool = typer.Option(False, "--generalisation", help="Run every row on the held-out seed set of the experiments file instead of the rows' seeds, as a results folder of its own: OUT/generalisation/."),
     pictures: bool = typer.Option(True, "--pictures/--no-pictures", help="Draw the demo, the transferred grasp and its trajectory for each row's first seed."),
     options: RunOptions = RunOptions(),
 ) -> None:
@@ -378,16 +381,25 @@ def tables_cmd(
         raise NafBenchError(f"--trials must be at least 1, got {trials}")
     exp = load_experiments()
     selected = [exp.row(r) for r in rows] if rows else list(exp.rows)
+    if first_rows is not None:
+        if first_rows < 1:
+            raise NafBenchError(f"--rows must be at least 1, got {first_rows}")
+        selected = selected[:first_rows]
+    seeds = None
+    if generalisation:
+        if not exp.generalisation_seeds:
+            raise NafBenchError("the experiments file has no [generalisation] seed set (seeds = [...])")
+        seeds, out, pictures = exp.generalisation_seeds, out / "generalisation", False
     ensure_writable_dir(out)
     if not rebuild_only:
-        run_tables(selected, methods, cfg, out, options, trials=trials, log=typer.echo)
+        run_tables(selected, methods, cfg, out, options, trials=trials, log=typer.echo, seeds=seeds)
     written = write_tables(exp, out) + (write_row_pictures(selected, methods, cfg, out) if pictures else [])
     for path in written:
         typer.echo(f"wrote {path}")
 
 
 @app.command("ablate")
-@run_options("backbone", "device", "workers", "threads", "overrides")
+@run_options("backbone", "device", "workers", "threads", "executor", "ray_address", "overrides")
 def ablate_cmd(
     trials: Optional[int] = typer.Option(None, "--trials", help="Evaluation scenes (default: the ablation's 10)."),
     counts: Optional[List[int]] = typer.Option(None, "--scenes", help="Numbers of pre-training scenes (default: 1 2 3 4)."),
@@ -401,7 +413,8 @@ def ablate_cmd(
     cfg = options.config()
     ensure_writable_dir(out)
     for path in run_ablation(cfg, out, trials=trials, counts=counts, device=options.device, log=typer.echo,
-                             workers=options.workers, threads=options.threads):
+                             workers=options.workers, threads=options.threads, executor=options.executor,
+                             ray_address=options.ray_address):
         typer.echo(f"wrote {path}")
 
 
@@ -430,6 +443,22 @@ def ablate_features_cmd(
                                      levels=levels or None, lift=lift, trials=trials, device=options.device,
                                      log=typer.echo):
         typer.echo(f"wrote {path}")
+
+
+@app.command("report")
+def report_cmd(
+    records: Path = typer.Option(Path("results/records"), "--records", help="Folder of per-trial records (<row>/<method>/seed_NNN.json)."),
+    out: Path = typer.Option(Path("report"), "--out", help="Output folder (created; an earlier report there is replaced, any other non-empty folder refused)."),
+    mcap: Optional[Path] = typer.Option(None, "--mcap", help="Folder of MCAP recordings to link (naf-bench run --record); seed_NNN.mcap beside a record is found anyway."),
+) -> None:
+    """Write a static HTML report of the records: tables with the paper and the oracle, Wilson bars, the outcome
+    chart, a page per trial; open OUT/index.html in a browser (no server)."""
+    from naf_bench.eval.experiments import load_experiments
+    from naf_bench.eval.report import write_report
+
+    summary = write_report(records, out, load_experiments(), mcap_dir=mcap, log=typer.echo)
+    typer.echo(f"wrote {summary.out / 'index.html'}: {summary.trials} trial pages, {summary.mcaps} recordings, "
+               f"{summary.files} files, {summary.bytes / 1e6:.1f} MB in {summary.seconds:.1f} s")
 
 
 def main(argv: Optional[List[str]] = None) -> int:

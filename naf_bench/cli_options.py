@@ -16,7 +16,7 @@ import typer
 from naf_bench.eval.options import RunOptions
 
 _RUN_OPTION_FLAGS = {"backbone": "--backbone", "device": "--device", "workers": "--workers", "threads": "--threads",
-                     "plugins": "--plugin", "overrides": "--set"}
+                     "executor": "--executor", "ray_address": "--ray-address", "plugins": "--plugin", "overrides": "--set"}
 """The flag of each :class:`RunOptions` field (repeatable for the tuple fields)."""
 
 

@@ -228,6 +228,84 @@ def test_a_sweep_refuses_a_group_listed_twice(tmp_path):
     assert not (tmp_path / "records").exists()
 
 
+# -- workers that die, on a stand-in backend (fast) ------------------------------------------------------
+
+
+class _DyingBackend:
+    """Workers in name only (the backend interface of ``runs._drive``): a job's record is made up at once, except
+    that the jobs of ``deaths`` ((row, method), seed -> times) lose their worker that many times first."""
+
+    noun = "stand-in worker"
+
+    def __init__(self, deaths):
+        self.deaths, self.sent, self.ran, self.workers, self.closed = dict(deaths), {}, [], 0, False
+        self.held = {}
+
+    def start(self, n):
+        self.workers = n
+        return list(range(n))
+
+    def replace(self, worker):
+        self.workers += 1
+        return self.workers - 1
+
+    def send(self, worker, job):
+        self.sent[worker] = job
+
+    def events(self):
+        worker = min(self.sent)
+        job = self.sent.pop(worker)
+        self.ran.append((worker, job.seed))
+        if self.deaths.get((job.key, job.seed)):
+            self.deaths[(job.key, job.seed)] -= 1
+            return [(worker, ("died", "killed on purpose"))]
+        out = [] if job.key in self.held.get(worker, ()) else [(worker, ("prepared", job.key, [job.key]))]
+        self.held[worker] = [job.key]
+        rec = {"row": job.row.name, "method": job.method, "seed": job.seed, "outcome": "dropped", "success": False,
+               "timings_s": {}, "measures": {}}
+        return out + [(worker, ("done", job.key, job.seed, rec, [job.key]))]
+
+    def close(self):
+        self.closed = True
+
+
+def test_a_dead_workers_trial_runs_again_on_another_worker_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    from naf_bench.eval import runs
+    from naf_bench.eval.tables import load_sweeps
+
+    backend = _DyingBackend({((ROW.name, "dff"), 1): 1})
+    monkeypatch.setattr(runs, "_backend", lambda *a, **k: backend)
+    result = runs.run_sweep([SweepGroup(ROW, "dff", (0, 1, 2))], BenchConfig(), tmp_path, workers=2,
+                            sweep_log=tmp_path / "sweeps", **QUIET)
+    assert [r["seed"] for r in result.records[(ROW.name, "dff")]] == [0, 1, 2] and result.trials_run == 3
+    assert all(record_path(tmp_path, ROW.name, "dff", s).is_file() for s in (0, 1, 2))
+    [(lost, _)] = [(w, s) for w, s in backend.ran if s == 1][:1]
+    again = [w for w, s in backend.ran if s == 1][1:]
+    assert again and again[0] != lost  # run again, elsewhere (the dead worker gets nothing more)
+    assert lost not in {w for w, _ in backend.ran[backend.ran.index((lost, 1)) + 1:]}
+    assert backend.workers == 3 and backend.closed  # replaced, and closed at the end
+    assert result.retried == ["the stand-in worker running dff on 'test/primitives' seed 1 died (killed on purpose)"]
+    [log] = load_sweeps(tmp_path)
+    assert (log["status"], log["retried"], log["failure"], log["executor"]) == ("complete", result.retried, None, "local")
+
+
+def test_a_trial_lost_twice_stops_the_sweep_naming_it_and_is_not_recorded(tmp_path, monkeypatch):
+    from naf_bench.errors import NafBenchError
+    from naf_bench.eval import runs
+    from naf_bench.eval.tables import load_sweeps
+
+    backend = _DyingBackend({((ROW.name, "dff"), 0): 2})
+    monkeypatch.setattr(runs, "_backend", lambda *a, **k: backend)
+    with pytest.raises(NafBenchError, match=r"running dff on 'test/primitives' seed 0 died \(killed on purpose\), "
+                                            r"the second time it ran that trial: no record written"):
+        runs.run_sweep([SweepGroup(ROW, "dff", (0, 1, 2))], BenchConfig(), tmp_path, workers=2,
+                       sweep_log=tmp_path / "sweeps", **QUIET)
+    assert [s for _, s in backend.ran].count(0) == 2 and backend.closed
+    assert not record_path(tmp_path, ROW.name, "dff", 0).is_file()
+    [log] = load_sweeps(tmp_path)
+    assert log["status"] == "failed" and "seed 0 died" in log["failure"] and len(log["retried"]) == 1
+
+
 # -- real trials on two processes (slow) -----------------------------------------------------------------
 
 
@@ -310,3 +388,40 @@ def test_a_failing_trial_stops_the_sweep_naming_it_and_keeps_the_trials_in_fligh
     assert not (tmp_path / "out" / "records" / "test__primitives" / "broken").exists()
     [log] = load_sweeps(tmp_path / "out")
     assert log["status"] == "failed" and log["trials_run"] == 1
+
+
+@pytest.mark.slow
+def test_a_process_killed_during_a_trial_loses_only_that_trial_which_runs_again(tmp_path, tiny_config, monkeypatch):
+    import os
+    import sys
+
+    from naf_bench.eval.runs import run_sweep
+    from naf_bench.methods import METHODS
+
+    plugin, markers = "naf_bench_test_dying_method", tmp_path / "markers"
+    markers.mkdir()
+    (tmp_path / "plugin").mkdir()
+    (tmp_path / "plugin" / f"{plugin}.py").write_text(
+        "import os, signal\n"
+        "from naf_bench.methods import METHODS, Method\n"
+        "class DiesOnce(Method):\n"
+        "    def transfer(self, *args, **kwargs):\n"
+        f"        marker = {str(markers / 'killed')!r}\n"
+        "        if not os.path.exists(marker):\n"
+        "            open(marker, 'w').write(str(os.getpid()))\n"
+        "            os.kill(os.getpid(), signal.SIGKILL)\n"
+        "        return super().transfer(*args, **kwargs)\n"
+        "METHODS.register(DiesOnce('dies_once', 'the DFF method, its process killed in its first transfer', field='dff'))\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "plugin"))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path / "plugin"), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setattr(METHODS, "_entries", dict(METHODS._entries))
+    monkeypatch.delitem(sys.modules, plugin, raising=False)
+    try:
+        result = run_sweep([SweepGroup(ROW, "dies_once", (0,)), SweepGroup(ROW, "dff", (0,))], tiny_config,
+                           tmp_path / "out", workers=2, plugins=(plugin,), **QUIET)
+    finally:
+        sys.modules.pop(plugin, None)
+    killed = (markers / "killed").read_text()
+    assert killed != str(os.getpid()) and len(result.retried) == 1
+    assert result.retried[0].startswith("the process running dies_once on 'test/primitives' seed 0 died (exit code -9)")
+    assert record_path(tmp_path / "out", ROW.name, "dies_once", 0).is_file() and result.trials_run == 2

@@ -51,12 +51,14 @@ def _ablation_job(ctx: RowContext, seed: int, mcap_path, setting: AblationSettin
 
 
 def run_ablation(cfg: BenchConfig, out: Path, trials: int | None = None, counts=None, device: str = "cpu",
-                 log: Callable[[str], None] = print, workers: int = 1, threads: int = 1) -> list[Path]:
+                 log: Callable[[str], None] = print, workers: int = 1, threads: int = 1, executor: str = "local",
+                 ray_address: str | None = None) -> list[Path]:
     """Run (or reuse) every ablation setting and write its table and figure; the paths written.
 
     Existing records are reused only if made with the same settings and input files; others are refused (an
     error naming the record), never replaced. ``workers`` > 1 runs the evaluations on that many processes
-    (the tables' sweep scheduler: each setting's pre-training once per process, none idle at the end).
+    (the tables' sweep scheduler: each setting's pre-training once per process, none idle at the end), or Ray
+    actors with ``executor="ray"`` (:func:`naf_bench.eval.runs.run_sweep`).
     """
     import functools
 
@@ -67,5 +69,6 @@ def run_ablation(cfg: BenchConfig, out: Path, trials: int | None = None, counts=
     root = Path(out) / "ablation"
     groups = [SweepGroup(row, "naf", tuple(seeds), functools.partial(_ablation_job, setting=AblationSetting(k, with_demo)))
               for row, k, with_demo in ablation_rows(counts, seeds)]
-    run_sweep(groups, cfg, root, resume=True, workers=workers, threads=threads, device=device, log=log)
+    run_sweep(groups, cfg, root, resume=True, workers=workers, threads=threads, device=device, log=log,
+              executor=executor, ray_address=ray_address)
     return write_ablation(Path(out), load_records(root))

@@ -22,7 +22,7 @@ def _part_colours(part_ids: np.ndarray) -> np.ndarray:
     return _PART_COLOURS[np.asarray(part_ids) % len(_PART_COLOURS)]
 
 
-def _hand_points(hand, position, rotation, joints) -> np.ndarray:
+def hand_points(hand, position, rotation, joints) -> np.ndarray:
     params = hand.pack(np.asarray(position)[None], np.asarray(rotation)[None], np.asarray(joints)[None])
     with torch.no_grad():
         return hand.query_points(hand.forward(params))[0].double().numpy()
@@ -55,9 +55,9 @@ def transfer_figure(record_file: Path, cfg: BenchConfig) -> bytes:
     backbone = make_backbone(cfg.features)
     _, demo_feats, _ = sense(demo.task, demo.seed, cfg, backbone)
     _, test_feats, _ = sense(rec["test_task"], rec["seed"], cfg, backbone)
-    demo_hand = _hand_points(hand, demo.grasp.position, demo.grasp.rotation, demo.grasp.joints)
+    demo_hand = hand_points(hand, demo.grasp.position, demo.grasp.rotation, demo.grasp.joints)
     g = rec["grasp"]
-    test_hand = _hand_points(hand, g["position"], g["rotation"], g["joints"])
+    test_hand = hand_points(hand, g["position"], g["rotation"], g["joints"])
     plt = pyplot()
     fig = plt.figure(figsize=(10, 4.8), dpi=100)
     ax = fig.add_subplot(1, 2, 1, projection="3d")

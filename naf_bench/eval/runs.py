@@ -1,4 +1,4 @@
-"""Runs of many trials: a sweep over (row, method, seed) kept busy on N processes, resumable, with plugins.
+"""Runs of many trials: a sweep over (row, method, seed) kept busy on N workers, resumable, with plugins.
 
 A run writes one record a trial under ``OUT/records/`` (:mod:`naf_bench.eval.records`);
 records of other settings or input files (another :func:`naf_bench.eval.records.config_hash`)
@@ -12,6 +12,11 @@ process idles at the end of a row, and a (row, method) is prepared (pre-trained,
 features computed) at most once a process, never in the driver. The driver alone writes records
 (atomically), as each trial comes back: an interrupted sweep keeps every finished trial and reruns
 none of them. With ``workers == 1`` the same scheduler runs the trials in this process.
+
+Where the workers live is a backend of the one driver loop (:func:`_drive`): this process, spawned
+processes (executor ``local``), or Ray actors (executor ``ray``, :mod:`naf_bench.eval.ray_executor`).
+A worker that dies loses only the trial it was running: it is replaced and that trial is handed out once
+more; a trial lost twice stops the sweep like a trial that raises, and has no record.
 """
 
 from __future__ import annotations
@@ -43,7 +48,7 @@ CONTEXTS_PER_WORKER = 2
 """Prepared (row, method) contexts a process keeps (least recently used dropped first): the scheduler sends a
 process back to an older one only when it steals work, so two are enough."""
 
-SWEEP_LOG_VERSION = 1
+SWEEP_LOG_VERSION = 2
 """Bumped whenever the layout of a sweep's JSON (``OUT/sweeps/*.json``) changes."""
 
 
@@ -94,7 +99,13 @@ class SweepResult:
     preparations: list[tuple[int, tuple[str, str]]]
     """(process, (row name, method)) of every preparation done, in order."""
     busy_s: list[float] = field(default_factory=list)
-    """Per process, seconds between handing it a trial and getting its record (preparation included)."""
+    """Per worker (replacements of dead ones included), seconds between handing it a trial and getting its record
+    (preparation included)."""
+    executor: str = "local"
+    retried: list[str] = field(default_factory=list)
+    """Trials lost with their worker and handed out again, each with the worker's death."""
+    failure: str | None = None
+    """What stopped the sweep, None when nothing did."""
 
 
 # -- which trial an idle process runs next ---------------------------------------------------------------
@@ -181,6 +192,16 @@ class Scheduler:
             self.held[worker] = list(held)
         return self.in_flight.pop(worker)
 
+    def lost(self, worker: int) -> tuple[Hashable, int]:
+        """``worker`` died: it holds nothing any more. The (key, seed) it was running, not done."""
+        self.preparing.pop(worker, None)
+        self.held.pop(worker, None)
+        return self.in_flight.pop(worker)
+
+    def retry(self, key, seed: int) -> None:
+        """Hand ``seed`` of ``key`` out again, before the group's other seeds (a trial lost with its worker)."""
+        self.pending[key].appendleft(seed)
+
     def stop(self) -> None:
         """Hand out nothing more (after a failure): the trials in flight still finish."""
         for q in self.pending.values():
@@ -199,11 +220,11 @@ def _shared_preparation(group: SweepGroup, cfg: BenchConfig) -> Hashable | None:
     return (kind.name, tuple(group.row.pretrain))
 
 
-# -- the processes ------------------------------------------------------------------------------------
+# -- the workers: what runs a job, wherever it runs -------------------------------------------------------
 
 
 class _Contexts:
-    """A process's prepared (row, method) contexts, least recently used dropped first."""
+    """A worker's prepared (row, method) contexts, least recently used dropped first."""
 
     def __init__(self, cfg: BenchConfig, device: str, size: int = CONTEXTS_PER_WORKER):
         self.cfg, self.device, self.size = cfg, device, size
@@ -225,57 +246,234 @@ class _Contexts:
         return list(self.items)
 
 
+@dataclass(frozen=True)
+class Job:
+    """One trial as the driver hands it to a worker (sent to other processes and Ray actors: picklable)."""
+
+    row: Row
+    method: str
+    seed: int
+    record_dir: str
+    """Folder of the trial's MCAP recording ("" for none); written by the worker itself."""
+    trial: Callable | None = None
+    """:attr:`SweepGroup.trial`."""
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return (self.row.name, self.method)
+
+
 def _mcap_path(record_dir, seed: int) -> Path | None:
     return Path(record_dir) / f"seed_{seed:03d}.mcap" if record_dir else None
 
 
-def _worker_main(conn, cfg: BenchConfig, device: str, threads: int, plugins: tuple[str, ...]) -> None:
-    """A sweep process: run the trials the driver sends until it sends None. Messages back: ("log", text),
-    ("prepared", key, held keys), ("done", key, seed, record, held keys), ("error", key, seed, traceback)."""
-    import signal
+class Worker:
+    """The trial-running side of a sweep, the same in this process, a spawned process and a Ray actor: keeps
+    :data:`CONTEXTS_PER_WORKER` prepared (row, method) contexts and answers a job with messages for the driver:
+    ``("prepared", key, held keys)``, ``("done", key, seed, record, held keys)``, ``("error", key, seed, traceback)``
+    (its log lines go to ``log``). ``catch`` False lets a trial's exception propagate (this process: a bug shows its
+    own traceback); ``failure`` (a traceback, e.g. of a plugin import) fails every job."""
+
+    def __init__(self, cfg: BenchConfig, device: str, log: Callable[[str], None], catch: bool = True,
+                 failure: str | None = None):
+        self.contexts, self.log, self.catch, self.failure = _Contexts(cfg, device), log, catch, failure
+
+    def _error(self, job: Job) -> tuple:
+        import traceback
+
+        if not self.catch:
+            raise  # the exception being handled where this is called
+        return ("error", job.key, job.seed, traceback.format_exc())
+
+    def prepare(self, job: Job) -> list[tuple]:
+        """Prepare the job's (row, method) unless held: ``[("prepared", ...)]``, ``[]`` (held already) or ``[("error", ...)]``."""
+        if self.failure:
+            return [("error", job.key, job.seed, self.failure)]
+        try:
+            _, new = self.contexts.get(job.row, job.method, self.log)
+        except Exception:  # noqa: BLE001  the driver stops the sweep and names this trial
+            return [self._error(job)]
+        return [("prepared", job.key, self.contexts.keys())] if new else []
+
+    def run(self, job: Job) -> tuple:
+        """Run the trial (after :meth:`prepare`): ``("done", ...)`` or ``("error", ...)``."""
+        try:
+            ctx, _ = self.contexts.get(job.row, job.method, self.log)
+            rec = (job.trial or run_trial)(ctx, job.seed, _mcap_path(job.record_dir, job.seed)).to_dict()
+        except Exception:  # noqa: BLE001
+            return self._error(job)
+        return ("done", job.key, job.seed, rec, self.contexts.keys())
+
+
+def setup_worker(threads: int, plugins: tuple[str, ...]) -> str | None:
+    """Make a fresh process a sweep worker: offscreen rendering, ``threads`` torch threads, the plugins imported
+    (it has none of the driver's imports). The traceback of a plugin that failed to import (the failure of every
+    job it is given), else None."""
     import traceback
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's: it stops the processes itself
     os.environ.setdefault("MUJOCO_GL", "egl")
     torch.set_num_threads(threads)
-    contexts = _Contexts(cfg, device)
     try:
-        load_plugins(plugins)  # a spawned process has none of the parent's imports: the plugins' methods first
+        load_plugins(plugins)
     except Exception:  # noqa: BLE001  reported as the failure of the first trial it is given
-        failure = traceback.format_exc()
-    else:
-        failure = None
-    while True:
-        job = conn.recv()
-        if job is None:
-            return
-        row, method, seed, record_dir, trial = job
-        key = (row.name, method)
-        if failure:
-            conn.send(("error", key, seed, failure))
-            continue
+        return traceback.format_exc()
+    return None
+
+
+def _worker_main(conn, cfg: BenchConfig, device: str, threads: int, plugins: tuple[str, ...]) -> None:
+    """A spawned sweep process: answer the jobs the driver sends until it sends None (messages: :class:`Worker`'s
+    and ``("log", text)``)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's: it stops the processes itself
+    worker = Worker(cfg, device, lambda s: conn.send(("log", s)), failure=setup_worker(threads, plugins))
+    while (job := conn.recv()) is not None:
+        replies = worker.prepare(job)
+        for msg in replies:
+            conn.send(msg)
+        if not (replies and replies[-1][0] == "error"):
+            conn.send(worker.run(job))
+
+
+# -- the backends: where the workers live ------------------------------------------------------------------
+#
+# The driver (:func:`_drive`) needs five things of a backend: ``start(n)`` (worker ids), ``send(worker, job)``,
+# ``events()`` (blocks until a worker reports: (worker, message) pairs, the messages of :class:`Worker`, ``("log",
+# text)``, or ``("died", reason)`` when a worker was lost with its job), ``replace(worker)`` (a new worker in place of
+# a dead one: its id) and ``close()``; ``noun`` names a worker in messages. Local: :class:`_HereBackend` (this process)
+# and :class:`_ProcessBackend` (spawned processes); Ray: :class:`naf_bench.eval.ray_executor.RayBackend`.
+
+
+class _HereBackend:
+    """Every job in this process, one at a time."""
+
+    noun = "process"
+
+    def __init__(self, cfg: BenchConfig, device: str, log: Callable[[str], None]):
+        self.worker, self.job = Worker(cfg, device, log, catch=False), None
+
+    def start(self, n: int) -> list[int]:
+        return [0]
+
+    def send(self, worker: int, job: Job) -> None:
+        self.job = job
+
+    def events(self):
+        job, self.job = self.job, None
+        for msg in self.worker.prepare(job):
+            yield 0, msg  # taken in before the trial runs, as from any other worker
+        yield 0, self.worker.run(job)
+
+    def replace(self, worker: int) -> int:
+        raise AssertionError("this process cannot die and go on")
+
+    def close(self) -> None:
+        pass
+
+
+class _ProcessBackend:
+    """Spawned processes on this machine, one job at a time each, talking through pipes."""
+
+    noun = "process"
+
+    def __init__(self, cfg: BenchConfig, device: str, threads: int, plugins: tuple[str, ...]):
+        import multiprocessing
+
+        self.args = (cfg, device, threads, plugins)
+        self.mp = multiprocessing.get_context("spawn")
+        self.procs: dict[int, tuple] = {}
+        """Worker id -> (process, pipe)."""
+        self.busy: set[int] = set()
+        self.lost: list[tuple[int, tuple]] = []
+        """Deaths found when sending, reported by the next :meth:`events`."""
+
+    def _spawn(self) -> int:
+        index = len(self.procs)
+        parent, child = self.mp.Pipe()
+        proc = self.mp.Process(target=_worker_main, args=(child, *self.args), daemon=True, name=f"naf-bench-sweep-{index}")
+        proc.start()
+        child.close()
+        self.procs[index] = (proc, parent)
+        return index
+
+    def start(self, n: int) -> list[int]:
+        return [self._spawn() for _ in range(n)]
+
+    def replace(self, worker: int) -> int:
+        return self._spawn()
+
+    def send(self, worker: int, job: Job) -> None:
+        self.busy.add(worker)
         try:
-            ctx, new = contexts.get(row, method, lambda s: conn.send(("log", s)))
-            if new:
-                conn.send(("prepared", key, contexts.keys()))
-            rec = (trial or run_trial)(ctx, seed, _mcap_path(record_dir, seed)).to_dict()
-            conn.send(("done", key, seed, rec, contexts.keys()))
-        except Exception:  # noqa: BLE001  the driver stops the sweep and names this trial
-            conn.send(("error", key, seed, traceback.format_exc()))
+            self.procs[worker][1].send(job)
+        except OSError:  # it died while idle
+            self.busy.discard(worker)
+            self.procs[worker][0].join(timeout=5)
+            self.lost.append((worker, ("died", f"exit code {self.procs[worker][0].exitcode}")))
+
+    def events(self) -> list[tuple[int, tuple]]:
+        from multiprocessing.connection import wait
+
+        if self.lost:
+            lost, self.lost = self.lost, []
+            return lost
+        handles = {}
+        for w in self.busy:
+            proc, conn = self.procs[w]
+            handles[conn] = handles[proc.sentinel] = w
+        out = []
+        for handle in wait(list(handles)):
+            w = handles[handle]
+            proc, conn = self.procs[w]
+            if w not in self.busy:  # its job ended through its other handle
+                continue
+            if handle is proc.sentinel and conn.poll():
+                continue  # its last messages (or the end of its pipe) are read through the pipe
+            try:
+                msg = None if handle is proc.sentinel else conn.recv()
+            except (EOFError, OSError):  # the pipe ended with the process
+                msg = None
+            if msg is None:
+                self.busy.discard(w)
+                proc.join(timeout=5)  # reaped, so that its exit code is known
+                out.append((w, ("died", f"exit code {proc.exitcode}")))
+                continue
+            if msg[0] in ("done", "error"):
+                self.busy.discard(w)
+            out.append((w, msg))
+        return out
+
+    def close(self) -> None:
+        for w, (proc, conn) in self.procs.items():
+            if w not in self.busy and proc.is_alive():
+                try:
+                    conn.send(None)
+                except OSError:
+                    pass
+        for w, (proc, conn) in self.procs.items():
+            proc.join(timeout=0 if w in self.busy else 30)  # a busy one (Ctrl-C) is stopped at once
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(timeout=10)
+            conn.close()
 
 
-@dataclass
-class _Process:
-    index: int
-    proc: object
-    conn: object
-    since: float | None = None
-    """When its current trial was handed out (perf_counter), None while idle."""
-    busy_s: float = 0.0
+def _backend(executor: str, workers: int, cfg: BenchConfig, device: str, threads: int, plugins: tuple[str, ...],
+             ray_address: str | None, log: Callable[[str], None]):
+    if executor == "ray":
+        from naf_bench.eval.ray_executor import RayBackend
+
+        return RayBackend(cfg, device, threads, plugins, ray_address, log)
+    if workers == 1:
+        return _HereBackend(cfg, device, log)
+    return _ProcessBackend(cfg, device, threads, plugins)
+
+
+# -- the driver ----------------------------------------------------------------------------------------
 
 
 class _Sweep:
-    """The driver's bookkeeping: records by group, the progress bar, the callbacks."""
+    """The driver's bookkeeping: records by group, the progress bar, the callbacks, what was lost and retried."""
 
     def __init__(self, groups: list[SweepGroup], done: dict, out: Path, log, progress: bool, group_done, total: int):
         from tqdm import tqdm
@@ -285,6 +483,12 @@ class _Sweep:
         self.out, self.log, self.group_done = Path(out), log, group_done
         self.bar = tqdm(total=total, desc="sweep", unit="trial", disable=not progress or not total, leave=False, dynamic_ncols=True)
         self.trials_run = 0
+        self.retried: list[str] = []
+        """Trials lost with their worker and handed out again, with the reason."""
+        self.failure: str | None = None
+        """What stopped the sweep (a trial that raised, or was lost twice), None while none did."""
+        self.processes: int | None = None
+        """Workers started (a Ray cluster may have room for fewer than asked), once started."""
 
     def say(self, text: str) -> None:
         with self.bar.external_write_mode():
@@ -309,130 +513,104 @@ class _Sweep:
         self.bar.close()
 
 
-def _run_here(scheduler: Scheduler, sweep: _Sweep, cfg: BenchConfig, device: str, record_dir) -> list[float]:
-    """Every job in this process, in the scheduler's order."""
-    contexts = _Contexts(cfg, device)
-    busy = 0.0
-    while (job := scheduler.next_job(0)) is not None:
-        key, seed = job
-        group = sweep.groups[key]
-        t0 = time.perf_counter()
-        ctx, new = contexts.get(group.row, group.method, sweep.say)
-        if new:
-            scheduler.prepared(0, key, contexts.keys())
-        rec = (group.trial or run_trial)(ctx, seed, _mcap_path(record_dir, seed)).to_dict()
-        busy += time.perf_counter() - t0
-        scheduler.finished(0, contexts.keys())
-        sweep.record(key, seed, rec)
-    return [busy]
-
-
-def _run_workers(scheduler: Scheduler, sweep: _Sweep, n: int, cfg: BenchConfig, device: str, threads: int,
-                 plugins: tuple[str, ...], record_dir) -> list[float]:
-    """Every job on ``n`` spawned processes; the first failure stops the handing out, the trials in flight
-    still finish and are recorded, then it is raised naming its trial."""
-    import multiprocessing
-    from multiprocessing.connection import wait
-
-    mp = multiprocessing.get_context("spawn")
-    procs: list[_Process] = []
-    failure: str | None = None
+def _drive(scheduler: Scheduler, sweep: _Sweep, backend, n: int, record_dir) -> list[float]:
+    """Every job on ``n`` workers of ``backend``, each idle one given the scheduler's next; the seconds each worker
+    was busy. The driver alone writes records, as each comes back. A worker lost with its trial (``died``) is
+    replaced and the trial handed out once more; the first trial that fails (raises, or is lost twice) stops the
+    handing out, the trials in flight still finish and are recorded, then it is raised naming its trial. The backend
+    is closed in every case."""
     record_dir = str(record_dir) if record_dir else ""
+    live: list[int] = []
+    since: dict[int, float] = {}
+    """Per worker in flight, when its trial was handed out (perf_counter)."""
+    busy: dict[int, float] = {}
+    retried: set = set()
 
-    def dispatch(p: _Process) -> None:
-        job = scheduler.next_job(p.index)
+    def dispatch(w: int) -> None:
+        job = scheduler.next_job(w)
         if job is not None:
             key, seed = job
             group = sweep.groups[key]
-            p.conn.send((group.row, group.method, seed, record_dir, group.trial))
-            p.since = time.perf_counter()
+            since[w] = time.perf_counter()
+            backend.send(w, Job(group.row, group.method, seed, record_dir, group.trial))
 
-    def settle(p: _Process) -> None:
-        p.busy_s += time.perf_counter() - p.since
-        p.since = None
+    def settle(w: int) -> None:
+        busy[w] += time.perf_counter() - since.pop(w)
+
+    def fail(text: str) -> None:
+        sweep.failure = sweep.failure or text
+        scheduler.stop()
 
     try:
-        for i in range(n):
-            parent, child = mp.Pipe()
-            proc = mp.Process(target=_worker_main, args=(child, cfg, device, threads, plugins), daemon=True,
-                              name=f"naf-bench-sweep-{i}")
-            proc.start()
-            child.close()
-            procs.append(_Process(i, proc, parent))
-        for p in procs:
-            dispatch(p)
-        while any(p.since is not None for p in procs):
-            by_handle = {}
-            for p in procs:
-                if p.since is not None:
-                    by_handle[p.conn] = p
-                    by_handle[p.proc.sentinel] = p
-            for handle in wait(list(by_handle)):
-                p = by_handle[handle]
-                if p.since is None:  # already handled through its other handle
-                    continue
-                if handle is p.proc.sentinel and not p.conn.poll():
-                    key, seed = scheduler.finished(p.index)
-                    settle(p)
-                    failure = failure or (f"the process running {key[1]} on {key[0]!r} seed {seed} died "
-                                          f"(exit code {p.proc.exitcode})")
-                    scheduler.stop()
-                    continue
-                if handle is p.proc.sentinel:
-                    continue  # its last message is read through the pipe below
-                msg = p.conn.recv()
+        for w in backend.start(n):
+            live.append(w)
+            busy[w] = 0.0
+        sweep.processes = len(live)
+        for w in live:
+            dispatch(w)
+        while since:
+            for w, msg in backend.events():
                 kind = msg[0]
                 if kind == "log":
                     sweep.say(msg[1])
                 elif kind == "prepared":
-                    scheduler.prepared(p.index, msg[1], msg[2])
+                    scheduler.prepared(w, msg[1], msg[2])
                 elif kind == "done":
                     _, key, seed, rec, held = msg
-                    scheduler.finished(p.index, held)
-                    settle(p)
+                    scheduler.finished(w, held)
+                    settle(w)
                     sweep.record(key, seed, rec)
                 elif kind == "error":
                     _, key, seed, trace = msg
-                    scheduler.finished(p.index)
-                    settle(p)
-                    failure = failure or f"{key[1]} on {key[0]!r} seed {seed} failed:\n{trace}"
-                    scheduler.stop()
-            # a finished or prepared process frees jobs (and shared pre-training) for the idle ones
-            for p in procs:
-                if p.since is None and p.proc.is_alive():
-                    dispatch(p)
-        if failure:
-            raise NafBenchError(f"sweep stopped: {failure}")
-        for p in procs:
-            p.conn.send(None)
-        for p in procs:
-            p.proc.join(timeout=30)
+                    scheduler.finished(w)
+                    settle(w)
+                    fail(f"{key[1]} on {key[0]!r} seed {seed} failed:\n{trace}")
+                elif kind == "died":
+                    key, seed = scheduler.lost(w)
+                    settle(w)
+                    live.remove(w)
+                    what = f"the {backend.noun} running {key[1]} on {key[0]!r} seed {seed} died ({msg[1]})"
+                    if (key, seed) in retried:
+                        fail(f"{what}, the second time it ran that trial: no record written")
+                    elif sweep.failure is None:
+                        retried.add((key, seed))
+                        sweep.retried.append(what)
+                        sweep.say(f"{what}: the trial runs again")
+                        scheduler.retry(key, seed)
+                        new = backend.replace(w)
+                        live.append(new)
+                        busy[new] = 0.0
+            # a finished or prepared worker frees jobs (and shared pre-training) for the idle ones
+            for w in live:
+                if w not in since:
+                    dispatch(w)
     finally:
-        for p in procs:
-            if p.proc.is_alive():
-                p.proc.terminate()
-                p.proc.join(timeout=10)
-            p.conn.close()
-    return [p.busy_s for p in procs]
+        backend.close()
+    if sweep.failure:
+        raise NafBenchError(f"sweep stopped: {sweep.failure}")
+    return [busy[w] for w in sorted(busy)]
 
 
 def run_sweep(groups: list[SweepGroup], cfg: BenchConfig, out: Path, resume: bool = False, workers: int = 1,
               threads: int = 1, device: str = "cpu", record_dir: Path | None = None,
               log: Callable[[str], None] = print, progress: bool = True, plugins: tuple[str, ...] = (),
               group_done: Callable[[SweepGroup, list[dict]], None] | None = None,
-              sweep_log: Path | None = None) -> SweepResult:
+              sweep_log: Path | None = None, executor: str = "local", ray_address: str | None = None) -> SweepResult:
     """Run (or finish) every trial of ``groups``; every record, old and new.
 
     Every group's existing records are checked (``resume``, same config hash) before anything runs.
-    ``workers`` > 1 runs the trials on that many spawned processes with ``threads`` torch threads each;
-    ``plugins`` (module names) are imported here and in every process first. ``group_done(group, records)``
-    is called once each group has all its records (at the start for groups already complete). With
-    ``sweep_log`` (a folder), the sweep's wall time and bookkeeping are written there as JSON
-    (:func:`write_sweep_log`) whenever it ran a trial, also when it is interrupted or fails.
+    ``executor`` "local": ``workers`` > 1 runs the trials on that many spawned processes with ``threads`` torch
+    threads each, 1 in this process; "ray": on ``workers`` Ray actors (:mod:`naf_bench.eval.ray_executor`) of a
+    local instance, or of the cluster at ``ray_address``. ``plugins`` (module names) are imported here and in every
+    worker first. ``group_done(group, records)`` is called once each group has all its records (at the start for
+    groups already complete). With ``sweep_log`` (a folder), the sweep's wall time and bookkeeping are written there
+    as JSON (:func:`write_sweep_log`) whenever it ran a trial, also when it is interrupted or fails.
     """
+    from naf_bench.eval.options import check_executor
     from naf_bench.eval.records import software_versions
 
     start, started_utc = time.perf_counter(), datetime.now(timezone.utc)
+    check_executor(executor, ray_address)
     versions = software_versions()  # the code that starts the sweep (a commit may land while it runs)
     if workers < 1:
         raise NafBenchError(f"workers must be at least 1, got {workers}")
@@ -452,16 +630,14 @@ def run_sweep(groups: list[SweepGroup], cfg: BenchConfig, out: Path, resume: boo
         for g in groups:
             if not todo[g.key]:
                 group_done(g, [done[g.key][s] for s in g.seeds])
-    processes = 1 if workers == 1 else max(1, min(workers, total))
+    processes = 1 if workers == 1 and executor == "local" else max(1, min(workers, total))
     scheduler = Scheduler(keys, todo, {g.key: _shared_preparation(g, cfg) for g in groups})
     sweep = _Sweep(groups, done, out, log, progress, group_done, total)
     status, busy = "failed", []
     try:
         if total:
-            if workers == 1:
-                busy = _run_here(scheduler, sweep, cfg, device, record_dir)
-            else:
-                busy = _run_workers(scheduler, sweep, processes, cfg, device, threads, plugins, record_dir)
+            backend = _backend(executor, workers, cfg, device, threads, plugins, ray_address, sweep.say)
+            busy = _drive(scheduler, sweep, backend, processes, record_dir)
         status = "complete"
     except KeyboardInterrupt:
         status = "interrupted"
@@ -469,8 +645,8 @@ def run_sweep(groups: list[SweepGroup], cfg: BenchConfig, out: Path, resume: boo
     finally:
         sweep.close()
         result = SweepResult({g.key: [done[g.key][s] for s in g.seeds if s in done[g.key]] for g in groups},
-                             time.perf_counter() - start, sweep.trials_run, reused, processes,
-                             list(scheduler.preparations), busy)
+                             time.perf_counter() - start, sweep.trials_run, reused, sweep.processes or processes,
+                             list(scheduler.preparations), busy, executor, list(sweep.retried), sweep.failure)
         if sweep_log is not None and result.trials_run:
             write_sweep_log(sweep_log, result, groups, cfg, started_utc, status, workers=workers, threads=threads,
                             device=device, versions=versions)
@@ -499,7 +675,8 @@ def write_sweep_log(folder: Path, result: SweepResult, groups: list[SweepGroup],
         "wall_s": round(result.wall_s, 3), "trials_run": result.trials_run, "trials_reused": result.trials_reused,
         "trials_total": sum(len(g.seeds) for g in groups),
         "rows": list(dict.fromkeys(g.row.name for g in groups)), "methods": list(dict.fromkeys(g.method for g in groups)),
-        "workers": int(workers), "processes": result.processes, "threads": int(threads), "device": device,
+        "executor": result.executor, "workers": int(workers), "processes": result.processes, "threads": int(threads),
+        "device": device, "retried": list(result.retried), "failure": result.failure,
         "preparations": len(result.preparations), "busy_s": [round(b, 3) for b in result.busy_s],
         "cpu_count": os.cpu_count(), "config_hash": config_hash(cfg),
         "versions": versions if versions is not None else software_versions(),
@@ -509,12 +686,14 @@ def write_sweep_log(folder: Path, result: SweepResult, groups: list[SweepGroup],
 
 def run_row(row: Row, method: str, seeds, cfg: BenchConfig, out: Path, resume: bool = False, workers: int = 1,
             device: str = "cpu", record_dir: Path | None = None, log: Callable[[str], None] = print,
-            progress: bool = True, plugins: tuple[str, ...] = (), threads: int = 1) -> list[dict]:
+            progress: bool = True, plugins: tuple[str, ...] = (), threads: int = 1, executor: str = "local",
+            ray_address: str | None = None) -> list[dict]:
     """Run (or finish) the trials of ``row`` with ``method`` for ``seeds``; every record, old and new, by seed.
     A sweep of one group (:func:`run_sweep`)."""
     group = SweepGroup(row, method, tuple(seeds))
     result = run_sweep([group], cfg, out, resume=resume, workers=workers, threads=threads, device=device,
-                       record_dir=record_dir, log=log, progress=progress, plugins=plugins)
+                       record_dir=record_dir, log=log, progress=progress, plugins=plugins, executor=executor,
+                       ray_address=ray_address)
     return result.records[group.key]
 
 

@@ -184,7 +184,7 @@ def outcomes_figure(experiments: Experiments, records: list[dict]) -> bytes:
             recs = [r for r in mine if r["method"] == m and rows[r["row"]].table == table]
             if recs:
                 bars.append(Counter(r["outcome"] for r in recs))
-                labels.append(f"{table}\n{METHOD_LABEL[m]}")
+                labels.append(f"{table}\n{METHOD_LABEL[m].split(' (')[0]}")  # "Oracle", not its long legend label
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(max(5.0, 0.75 * len(bars) + 2.5), 3.8), dpi=110)
     bottom = np.zeros(len(bars))
@@ -249,6 +249,7 @@ def run_tables(rows, methods, cfg, out: Path, options, trials: int | None = None
     groups = [SweepGroup(row, method, row_seeds(row)) for row in rows for method in methods]
     result = run_sweep(groups, cfg, out, resume=True, workers=options.workers, threads=options.threads,
                        device=options.device, plugins=options.plugins, log=log, sweep_log=Path(out) / SWEEPS_DIR,
+                       executor=options.executor, ray_address=options.ray_address,
                        group_done=lambda g, records: log(f"{g.method:>9} | {g.row.name}: {summarise(records)}"))
     if result.trials_run:
         log(f"sweep: {result.trials_run} trials run ({result.trials_reused} reused) in {_duration(result.wall_s)} wall "
