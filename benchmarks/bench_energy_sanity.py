@@ -6,7 +6,10 @@ correspondence, so with flawless features no hand should match the demo's featur
 prints the oracle's feature and total energy in the method's field of the test scene (the same energy the
 optimiser minimises, :func:`naf_bench.optim.transfer.transfer_grasp`) beside the lowest the optimiser finds from
 ``--restarts`` random starts, and whether the oracle's feature energy is within 5% of the lowest (the issue's
-acceptance: in at least 9 of 10 seeds of each same-object row). It also starts the optimiser at the oracle
+acceptance: in at least 9 of 10 seeds of each same-object row), and how far apart one physical point of the target
+is in feature space between the demo scene and the test scene (near 0 for flawless features, whose part frames are
+the object's own, :mod:`naf_bench.features.synthetic`; depth noise and the 3 mm matching radius leave a little).
+It also starts the optimiser at the oracle
 ("local"): if that descent lowers the feature energy by more than 5%, the oracle is not even a local minimum.
 ``--target-only`` builds the test field over the target object's points alone (a diagnostic: what is left without
 the distractors' share of Eq. 2's blend). Restarts run in batches of ``--batch``; about 2-5 min per 10 restarts
@@ -90,7 +93,33 @@ def target_only(featured):
     return FeaturedScene(featured.sensed, featured.features.select(keep), featured.seconds)
 
 
-def measure_seed(ctx, seed: int, restarts: int, batch: int, only_target: bool = False) -> dict:
+def target_in_object_frame(featured) -> tuple[np.ndarray, np.ndarray]:
+    """The featured scene's target points in the target's own frame (its true pose; m) and their fused features."""
+    from naf_bench.methods.oracle import object_pose
+
+    scene = featured.sensed.scene
+    index = scene.object_index(scene.target)
+    pose = object_pose(scene.objects[index - 1])
+    keep = featured.features.object_ids == index
+    return (featured.features.points[keep] - pose[:3, 3]) @ pose[:3, :3], featured.features.fused_features[keep]
+
+
+def same_point_change(demo, test, radius_m: float = 0.003) -> tuple[float, float]:
+    """Mean fused-feature distance of one physical point of the target in two featured scenes (test points matched
+    to the demo's nearest within ``radius_m`` in the object frame), and of two random target points of the test
+    scene (what unrelated points differ by). With flawless features the first should be near 0."""
+    from scipy.spatial import cKDTree
+
+    (p_demo, f_demo), (p_test, f_test) = target_in_object_frame(demo), target_in_object_frame(test)
+    dist, nearest = cKDTree(p_demo).query(p_test)
+    near = dist < radius_m
+    same = float(np.linalg.norm(f_test[near] - f_demo[nearest[near]], axis=1).mean()) if near.any() else float("nan")
+    rng = np.random.default_rng(0)
+    a, b = rng.integers(0, len(f_test), (2, 2000))
+    return same, float(np.linalg.norm(f_test[a] - f_test[b], axis=1).mean())
+
+
+def measure_seed(ctx, seed: int, restarts: int, batch: int, only_target: bool = False, demo_featured=None) -> dict:
     """Oracle versus the optimiser's best (``restarts`` in batches of ``batch``) in the test scene of ``seed``, and
     where the optimiser goes when started at the oracle; ``only_target``: the field over the target's points only."""
     from naf_bench.eval import stages
@@ -99,6 +128,7 @@ def measure_seed(ctx, seed: int, restarts: int, batch: int, only_target: bool = 
     t0 = time.perf_counter()
     sensed = stages.sense(stages.SceneRequest(ctx.row.test, int(seed)), ctx.cfg)
     featured = stages.features(sensed, ctx.backbone, ctx.cfg)
+    same, unrelated = same_point_change(demo_featured, featured) if demo_featured is not None else (float("nan"),) * 2
     if only_target:
         featured = target_only(featured)
     scene_field = stages.field(featured, ctx.method, ctx.pretrained, ctx.cfg, ctx.device)
@@ -132,7 +162,7 @@ def measure_seed(ctx, seed: int, restarts: int, batch: int, only_target: bool = 
         "palm_cm": float(100 * np.linalg.norm(positions[best] - position)) if best is not None else nan,
         "local_feature": float(local.terms["feature"]), "local_palm_cm": float(100 * np.linalg.norm(local.position - position)),
         "below_oracle_feature": int((feats < t_or["feature"][0]).sum()), "restarts": len(energies),
-        "feature_scale": scale, "seconds": time.perf_counter() - t0,
+        "feature_scale": scale, "same_point": same, "unrelated": unrelated, "seconds": time.perf_counter() - t0,
     }
 
 
@@ -148,6 +178,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from naf_bench.config import BenchConfig
+    from naf_bench.eval import stages
     from naf_bench.eval.experiments import load_experiments
     from naf_bench.eval.trials import prepare_row
 
@@ -167,10 +198,11 @@ def main() -> None:
             f"{'orc totE':>8} {'best totE':>9} {'palm cm':>7} {'n<orc':>5} {'local featE':>11} {'local cm':>8} {'s':>5}")
     for row in rows:
         ctx = prepare_row(row, args.method, cfg)
+        demo_featured = stages.features(stages.sense(stages.SceneRequest(ctx.demo.task, ctx.demo.seed), cfg), ctx.backbone, cfg)
         print(head)
         results = []
         for seed in seeds:
-            r = measure_seed(ctx, seed, args.restarts, args.batch, args.target_only)
+            r = measure_seed(ctx, seed, args.restarts, args.batch, args.target_only, demo_featured)
             results.append(r)
             ratio = r["oracle_feature"] / r["best_feature"]
             ok = r["oracle_feature"] <= (1 + TOLERANCE) * r["best_feature"]  # False when no random restart ran
@@ -178,7 +210,9 @@ def main() -> None:
                   f"{'yes' if ok else 'NO':>5} {r['oracle_total']:>8.4f} {r['best_total']:>9.4f} {r['palm_cm']:>7.1f} "
                   f"{r['below_oracle_feature']:>5} {r['local_feature']:>11.4f} {r['local_palm_cm']:>8.1f} {r['seconds']:>5.0f}", flush=True)
             terms = ", ".join(f"{k} {v:.4f}" for k, v in r["oracle_terms"].items())
-            print(f"{'':<42}      oracle terms: {terms}; feature scale {r['feature_scale']:.4f}", flush=True)
+            print(f"{'':<42}      oracle terms: {terms}; feature scale {r['feature_scale']:.4f}; one target point's fused "
+                  f"feature, demo vs test scene: {r['same_point']:.3f} apart (two unrelated points: {r['unrelated']:.3f})",
+                  flush=True)
         passed = sum(r["oracle_feature"] <= (1 + TOLERANCE) * r["best_feature"] for r in results)
         local = sum(r["oracle_feature"] <= (1 + TOLERANCE) * r["local_feature"] for r in results)
         print(f"{row.name}: started at the oracle, the optimiser stays within {TOLERANCE:.0%} of its feature energy in "

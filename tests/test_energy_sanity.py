@@ -84,3 +84,31 @@ def test_flawless_keeps_every_other_setting(hand):
     cfg = BenchConfig()
     out = sanity.flawless(cfg)
     assert dataclasses.replace(out, features=cfg.features) == cfg
+
+
+def _featured(points, features, pos, quat):
+    """A stand-in for a FeaturedScene: one target object (id 1) at pose (pos, quat) with these points and features."""
+    from types import SimpleNamespace
+
+    from naf_bench.scene.world import PlacedObject, Scene
+
+    model = SimpleNamespace(name="toy")
+    scene = Scene("toy", (PlacedObject(model, tuple(pos), tuple(quat), role="target"),), target="toy")
+    feats = SimpleNamespace(points=points, fused_features=features, object_ids=np.ones(len(points), dtype=np.int32))
+    return SimpleNamespace(sensed=SimpleNamespace(scene=scene), features=feats)
+
+
+def test_same_point_change_is_zero_for_features_that_move_with_the_object_and_large_for_shuffled_ones():
+    from naf_bench.geometry import quat_to_mat
+
+    rng = np.random.default_rng(0)
+    local = rng.uniform(-0.05, 0.05, (500, 3))
+    feats = rng.normal(size=(500, 8))
+    feats /= np.linalg.norm(feats, axis=1, keepdims=True)
+    quat = np.array([np.cos(0.6), 0.0, 0.0, np.sin(0.6)])  # 69 degrees about z
+    demo = _featured(local, feats, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
+    moved = local @ quat_to_mat(quat).T + [0.1, -0.2, 0.0]
+    same, unrelated = sanity.same_point_change(demo, _featured(moved, feats, (0.1, -0.2, 0.0), quat))
+    assert same < 1e-6 and unrelated > 1.0
+    shuffled, _ = sanity.same_point_change(demo, _featured(moved, feats[rng.permutation(500)], (0.1, -0.2, 0.0), quat))
+    assert shuffled > 1.0

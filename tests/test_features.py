@@ -128,6 +128,89 @@ def test_synthetic_backbone_is_deterministic_and_quality_controls_noise():
     assert np.abs(a[0].grid - ref[0].grid).mean() > 0.01
 
 
+def _toy_surface(n=400, seed=2):
+    """Surface samples (object frame) of a two-part toy: an elongated 'tail' and a round 'head' (ellipsoids)."""
+    rng = np.random.default_rng(seed)
+    pts, part = [], []
+    for label, centre, axes in [("tail", (-0.08, 0.0, 0.05), (0.06, 0.015, 0.015)), ("head", (0.05, 0.0, 0.08), (0.04, 0.035, 0.035))]:
+        d = rng.normal(size=(n, 3))
+        pts.append(np.asarray(centre) + d / np.linalg.norm(d, axis=1, keepdims=True) * axes)
+        part.append(np.full(n, part_id(label)))
+    return np.concatenate(pts), np.concatenate(part)
+
+
+def test_weighted_part_frames_count_a_point_of_weight_two_as_two_points():
+    pts, part = _toy_surface()
+    obj = np.ones(len(pts), dtype=np.int32)
+    w = np.where(np.arange(len(pts)) % 3 == 0, 2.0, 1.0)
+    doubled = np.concatenate([pts, pts[w == 2.0]]), np.concatenate([part, part[w == 2.0]])
+    weighted = part_frames(pts, obj, part, w)
+    repeated = part_frames(doubled[0], np.ones(len(doubled[0]), dtype=np.int32), doubled[1])
+    for key, (centre, axis, half, radial) in repeated.items():
+        np.testing.assert_allclose(weighted[key][0], centre, atol=1e-12)
+        assert abs(weighted[key][1] @ axis) == pytest.approx(1.0, abs=1e-9)
+        assert weighted[key][2] == pytest.approx(half, rel=0.03) and weighted[key][3] == pytest.approx(radial, rel=0.03)
+    plain = part_frames(pts, obj, part)
+    np.testing.assert_allclose(part_frames(pts, obj, part, np.ones(len(pts)))[(1, part_id("head"))][0], plain[(1, part_id("head"))][0])
+
+
+def test_with_frames_from_the_whole_surface_a_point_keeps_its_code_when_the_object_moves_and_is_half_hidden():
+    """The synthetic backbone's frames from the simulator's surfaces (surface_frames): a surface point's clean code
+    is a property of the object, not of its pose or of what the cameras see; frames estimated from the visible
+    half of the object (the fallback for views without surfaces) move it."""
+    cfg = SyntheticBackboneConfig.without_flaws(dim=48)
+    codes = FixedCodes(cfg)
+    pts, part = _toy_surface()
+    obj = np.ones(len(pts), dtype=np.int32)
+    yaw = np.deg2rad(70.0)
+    rot = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    moved = pts @ rot.T + [0.05, -0.03, 0.0]
+    rgb = {1: np.array([0.6, 0.4, 0.2])}
+    area = np.ones(len(pts))
+    at_rest = clean_codes(pts, obj, part, rgb, part_frames(pts, obj, part, area), codes, cfg)
+    visible = moved[:, 0] > np.median(moved[:, 0])  # what cameras on one side would see of the moved toy
+    from_surface = clean_codes(moved[visible], obj[visible], part[visible], rgb, part_frames(moved, obj, part, area), codes, cfg)
+    np.testing.assert_allclose(from_surface, at_rest[visible], atol=1e-5)
+    from_visible = clean_codes(moved[visible], obj[visible], part[visible], rgb,
+                               part_frames(moved[visible], obj[visible], part[visible]), codes, cfg)
+    assert np.linalg.norm(from_visible - at_rest[visible], axis=1).mean() > 0.05
+
+
+def test_observed_views_carry_the_scenes_part_surfaces_at_the_objects_poses(primitives_clean):
+    from naf_bench.sensing.observe import part_surfaces
+
+    views, scene, cloud = primitives_clean.views, primitives_clean.scene, primitives_clean.cloud
+    surfaces = views[0].surfaces
+    assert surfaces is not None and all(v.surfaces is surfaces for v in views)
+    assert set(np.unique(surfaces.object_ids)) == set(range(1, len(scene.objects) + 1))
+    fresh = part_surfaces(scene)
+    np.testing.assert_array_equal(fresh.points, surfaces.points)
+    for i, placed in enumerate(scene.objects, start=1):
+        mesh_area = sum(0.5 * np.linalg.norm(np.cross(*(p.vertices[p.faces[:, k]] - p.vertices[p.faces[:, 0]] for k in (1, 2))),
+                                             axis=1).sum() for p in placed.model.parts)
+        assert surfaces.areas[surfaces.object_ids == i].sum() == pytest.approx(mesh_area, rel=1e-9)
+        seen = cloud.points[cloud.object_ids == i]
+        if len(seen):  # the cloud the cameras saw of the object lies inside its surface's box (world frame, 1 cm slack)
+            own = surfaces.points[surfaces.object_ids == i]
+            assert (seen >= own.min(0) - 0.01).all() and (seen <= own.max(0) + 0.01).all(), placed.model.name
+
+
+def test_the_synthetic_backbone_reads_its_part_frames_from_the_views_surfaces():
+    from naf_bench.sensing.cameras import PartSurfaces
+
+    views = _hand_made_views()
+    backbone = make_backbone(FeatureConfig(synthetic=SyntheticBackboneConfig.without_flaws()))
+    estimated = backbone.extract(views, np.random.default_rng(0))
+    # surfaces that put the parts' frames elsewhere than the visible plane: the position codes change
+    rng = np.random.default_rng(1)
+    n = 300
+    pts = rng.normal(size=(2 * n, 3)) * [0.1, 0.02, 0.02] + [0.0, 0.0, 0.5]
+    surfaces = PartSurfaces(pts, np.ones(2 * n), np.ones(2 * n, np.int32),
+                            np.repeat([part_id("head"), part_id("tail")], n).astype(np.int16))
+    given = backbone.extract([dataclasses.replace(v, surfaces=surfaces) for v in views], np.random.default_rng(0))
+    assert np.abs(given[0].grid - estimated[0].grid).max() > 0.05
+
+
 # ---------------------------------------------------------------- back-projection
 
 
@@ -232,6 +315,12 @@ def test_dinov2_backend_runs_end_to_end_on_a_tiny_random_model(tiny_dinov2):
     np.testing.assert_allclose(maps[1].grid.reshape(-1, 32), tokens.numpy(), atol=1e-4)
     sf = scene_features(_cloud_of(views), views, backbone, cfg, np.random.default_rng(0))
     assert sf.dim == 32 and np.isfinite(sf.fused_features).all()
+    # the simulator's labelled surfaces, where views carry them, are no input of a real model
+    from naf_bench.sensing.cameras import PartSurfaces
+
+    surfaces = PartSurfaces(np.zeros((3, 3)), np.ones(3), np.ones(3, np.int32), np.full(3, part_id("head"), np.int16))
+    with_surfaces = backbone.extract([dataclasses.replace(v, surfaces=surfaces) for v in views], np.random.default_rng(0))
+    assert all(np.array_equal(a.grid, b.grid) for a, b in zip(maps, with_surfaces))
 
 
 def test_dinov2_missing_weights_raise_a_clear_error(tmp_path):

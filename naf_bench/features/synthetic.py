@@ -61,12 +61,19 @@ turns them all off; docs/features.md gives the calibration):
    ``0.6 * (1 - quality)``; with the view-dependent shift of 2. this makes one
    surface point's feature differ between cameras.
 
-Part frames are estimated from the object pixels of all views together (their
-back-projected depth), so every view codes a 3D point alike. The fixed codes
+Part frames (centroid, principal axis, extents) come from the objects' own
+labelled surfaces at their true poses, which the simulator attaches to the
+views (:class:`~naf_bench.sensing.cameras.PartSurfaces`), so a surface point's
+position code is a property of the object, the same however the cameras see
+or the distractors hide its part, and however the object lies. Views without
+them (built by hand) have their frames estimated from the object pixels of all
+views together (their back-projected depth); either way every view codes a 3D
+point alike. The fixed codes
 come from ``code_seed`` (the stand-in's "weights"); the noise only from the
 generator, in a fixed order, so a seed gives the same features. With every
-flaw off the features of a surface point are the same from every camera (up to
-the depth noise of the part frames).
+flaw off the features of a surface point are the same from every camera and in
+every scene that holds the same object instance (up to the depth noise of the
+point itself).
 """
 
 from __future__ import annotations
@@ -215,34 +222,58 @@ class FixedCodes:
         return phi @ self.position_proj
 
 
-def part_frames(points: np.ndarray, object_ids: np.ndarray, part_ids: np.ndarray) -> dict[tuple[int, int], tuple]:
+def _weighted_percentile(values: np.ndarray, weights: np.ndarray | None, q: float) -> float:
+    """The ``q``-th percentile (0-100) of ``values`` (N,) under non-negative ``weights`` (N,): the first value whose
+    cumulative weight reaches q% (None: all alike, numpy's interpolated percentile)."""
+    if weights is None:
+        return float(np.percentile(values, q))
+    order = np.argsort(values)
+    cumulative = np.cumsum(weights[order])
+    k = int(np.searchsorted(cumulative, q / 100.0 * cumulative[-1]))
+    return float(values[order][min(k, len(values) - 1)])
+
+
+def part_frames(points: np.ndarray, object_ids: np.ndarray, part_ids: np.ndarray,
+                weights: np.ndarray | None = None) -> dict[tuple[int, int], tuple]:
     """Frame of each (object, part) from its points: centroid, principal axis, half length, radial extent (m).
 
-    The principal axis points from the part's centroid towards its object's
-    centroid; for a part that holds its object's centroid (a one-part object)
-    it points up.
+    ``weights`` (N,) weigh the points (surface samples: their areas; None: all
+    alike) in the means, covariances and percentiles. The principal axis
+    points from the part's centroid towards its object's centroid; for a part
+    that holds its object's centroid (a one-part object) it points up.
     """
+    w_all = np.ones(len(points)) if weights is None else np.asarray(weights, np.float64)
     frames = {}
     for obj in np.unique(object_ids[object_ids >= 1]):
         in_obj = object_ids == obj
-        obj_centre = points[in_obj].mean(axis=0)
+        if w_all[in_obj].sum() <= 0:
+            continue
+        obj_centre = np.average(points[in_obj].astype(np.float64), axis=0, weights=w_all[in_obj])
         for part in np.unique(part_ids[in_obj]):
-            p = points[in_obj & (part_ids == part)].astype(np.float64)
-            if len(p) < 3:
+            sel = in_obj & (part_ids == part)
+            p, w = points[sel].astype(np.float64), w_all[sel]
+            w_pct = None if weights is None else w  # unweighted: numpy's interpolated percentiles, as before weights
+            if len(p) < 3 or w.sum() <= 0:
                 continue
-            centre = p.mean(axis=0)
-            _, vecs = np.linalg.eigh(np.cov((p - centre).T))
+            centre = np.average(p, axis=0, weights=w)
+            _, vecs = np.linalg.eigh(np.cov((p - centre).T, aweights=w))
             axis = vecs[:, -1]
             along = (p - centre) @ axis
-            half = max(float(np.percentile(np.abs(along), 98)), 1e-3)
+            half = max(_weighted_percentile(np.abs(along), w_pct, 98), 1e-3)
             towards = float((obj_centre - centre) @ axis)
             if abs(towards) > 0.05 * half:
                 axis = axis if towards > 0 else -axis
             elif axis[2] < 0 or (axis[2] == 0 and axis[0] < 0):
                 axis = -axis
             radial = np.linalg.norm((p - centre) - np.outer((p - centre) @ axis, axis), axis=1)
-            frames[(int(obj), int(part))] = (centre, axis, half, max(float(np.percentile(radial, 98)), 1e-3))
+            frames[(int(obj), int(part))] = (centre, axis, half, max(_weighted_percentile(radial, w_pct, 98), 1e-3))
     return frames
+
+
+def surface_frames(surfaces) -> dict[tuple[int, int], tuple]:
+    """:func:`part_frames` of the simulator's labelled surfaces (:class:`~naf_bench.sensing.cameras.PartSurfaces`):
+    each part's frame from its whole mesh at the object's true pose, area weighted."""
+    return part_frames(surfaces.points, surfaces.object_ids, surfaces.part_ids, surfaces.areas)
 
 
 def object_elongations(frames: dict) -> dict[int, float]:
@@ -436,7 +467,10 @@ class SyntheticBackbone(Backbone):
         all_obj = np.concatenate([v.object_id[m] for v, m in zip(views, with_depth)])
         all_part = np.concatenate([v.part_id[m] for v, m in zip(views, with_depth)])
         all_rgb = np.concatenate([v.rgb[m] for v, m in zip(views, with_depth)]).astype(np.float64) / 255.0
-        frames = part_frames(all_pts, all_obj, all_part)
+        # Part frames from the objects' own surfaces where the views carry them (the simulator's), so a surface
+        # point's position code does not move with what the cameras see of its part; else from the views' points.
+        surfaces = views[0].surfaces if views else None
+        frames = surface_frames(surfaces) if surfaces is not None else part_frames(all_pts, all_obj, all_part)
         elongation = object_elongations(frames)
         object_rgb = {int(o): all_rgb[all_obj == o].mean(axis=0) for o in np.unique(all_obj)}
         patch_sigma = PATCH_NOISE_AT_ZERO_QUALITY * (1.0 - s.quality)

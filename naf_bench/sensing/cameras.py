@@ -18,12 +18,32 @@ from naf_bench.scene.world import BACKGROUND_OBJECT_ID
 
 
 @dataclass(frozen=True)
+class PartSurfaces:
+    """The scene objects' labelled visual surfaces as the simulator knows them, world frame: one sample a mesh
+    triangle (its centroid, weighted by its area), each object's part meshes moved by its true pose.
+
+    Ground truth of the same kind as a view's ``object_id`` and ``part_id`` images (ids alike), and like them only
+    for backbones that stand in for a model (the synthetic backbone's part frames); a real camera has none."""
+
+    points: np.ndarray
+    """(M, 3) float64 triangle centroids, world frame (m)."""
+    areas: np.ndarray
+    """(M,) float64 triangle areas (m^2)."""
+    object_ids: np.ndarray
+    """(M,) int32 scene object ids (i >= 1 scene object i), as in :attr:`RGBDView.object_id`."""
+    part_ids: np.ndarray
+    """(M,) int16 part ids, as in :attr:`RGBDView.part_id`."""
+
+
+@dataclass(frozen=True)
 class RGBDView:
     """One camera's aligned images.
 
     ``rgb`` (H, W, 3) uint8; ``depth`` (H, W) float32 z-depth in m, 0 invalid;
     ``object_id`` (H, W) int32 (-1 background or robot, 0 table, i >= 1 scene
-    object i); ``part_id`` (H, W) int16 (index into the part vocabulary).
+    object i); ``part_id`` (H, W) int16 (index into the part vocabulary);
+    ``surfaces``: the scene's labelled surfaces (:class:`PartSurfaces`, the same for every view of a scene) where
+    the simulator attached them (:func:`naf_bench.sensing.observe.observe_scene` does), else None.
     """
 
     camera: CameraPose
@@ -31,6 +51,7 @@ class RGBDView:
     depth: np.ndarray
     object_id: np.ndarray
     part_id: np.ndarray
+    surfaces: PartSurfaces | None = None
 
 
 def apply_depth_noise(depth: np.ndarray, cfg: DepthNoiseConfig, rng: np.random.Generator) -> np.ndarray:
