@@ -63,11 +63,13 @@ Design (the paper gives no layer sizes; these are ours)
   queries and the small per-query layers over ``query_group`` queries at a
   time, so forward memory is bounded. Each chunk keeps its (Q, M)
   log-distances, IDW weights and attention for backward. Forward + backward
-  of 10 x 500 hand points on 2048 support points cost about 1.7 x DFF's
-  before DFF's IDW pass was made leaner (docs/naf.md) and about 2.6 x since
-  (benchmarks/bench_trial.py, 2026-12-17, busy machine): per chunk NAF makes
-  about twenty passes over the (Q, M) pairs, two of them transcendental (the
-  log and the softmax's exp, the price of a learned power), DFF about ten.
+  of 10 x 500 hand points on 2048 support points cost about 2.8 x DFF's in a
+  bare query loop and a trial about 2.0 x DFF's in CPU time
+  (benchmarks/bench_fields.py, docs/naf.md, 2026-12-17): the (Q, M) passes
+  that no exact rewrite removes (the log-distance bias, the logit product,
+  the softmax, the token's IDW and their gradients) cost 2.2 x DFF's timed
+  alone, so the 1.5 x budget is out of reach for these operations (a fused
+  buffer-reusing variant was measured and was not faster in a trial).
   The 10 hands' queries go through these passes together, as one batch.
 
 Training (no demos)
