@@ -174,6 +174,26 @@ def test_tables_are_rebuilt_from_records_alone(tmp_path):
     assert (tmp_path / "figures" / "outcomes.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_the_summary_lists_the_control_methods_where_they_have_records_and_no_paper_count(tmp_path):
+    from naf_bench.eval.experiments import load_experiments
+    from naf_bench.eval.records import write_record
+    from naf_bench.eval.tables import write_tables
+
+    exp = load_experiments()
+    row = exp.rows[0]
+    for method, outcome in (("naf", "success"), ("dff_sharp", "dropped"), ("dff_sharp", "success")):
+        seed = len(list((tmp_path / "records").rglob(f"{method}/*.json"))) if (tmp_path / "records").exists() else 0
+        write_record(record_path(tmp_path, row.name, method, seed), {
+            "row": row.name, "method": method, "seed": seed, "outcome": outcome, "success": outcome == "success",
+            "lift_success": outcome == "success",
+            "backbone": "synthetic", "versions": {"naf_bench": "x", "mujoco": "y", "torch": "z"}, "config_hash": "h"})
+    write_tables(exp, tmp_path)
+    summary = (tmp_path / "tables" / "summary.md").read_text()
+    assert "| scene | DFF sharpened (control) | 1/2 [0.09, 0.91] | 1/2 | - | 0 | 1 |" in summary
+    assert "IDW residual" not in summary  # no records: no line
+    assert "dff_sharp" not in (tmp_path / "tables" / "scene.md").read_text()  # not a column of the paper's tables
+
+
 def test_methods_registry_is_open_to_new_methods():
     from naf_bench.methods import METHODS, Method
 

@@ -25,6 +25,9 @@ from naf_bench.io import atomic_write_bytes
 METHOD_ORDER = ("naf", "sparsedff", "dff", "oracle")
 METHOD_LABEL = {"naf": "NAF", "sparsedff": "SparseDFF", "dff": "DFF", "oracle": "Oracle (ceiling, ground truth)"}
 """The oracle (:mod:`naf_bench.methods.oracle`) sees the true object pose: each row's ceiling, with no paper number."""
+CONTROL_LABEL = {"dff_sharp": "DFF sharpened (control)", "naf_idw_residual": "NAF, IDW residual (control)"}
+"""The control methods (docs/naf.md): extra lines of the summary where they have records, not columns of the paper's
+tables (the paper has no such column)."""
 
 
 def paper_cell(row, method: str) -> str:
@@ -149,8 +152,9 @@ def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
              "Paper = the paper's real-robot successes over the same rows. The oracle is each row's ceiling from ground truth.", "",
              "| table | method | success | lifted (any part) | paper | " + " | ".join(failures) + " |",
              "|---|---|---|---|---|" + "---|" * len(failures)]
+    labels = {**METHOD_LABEL, **CONTROL_LABEL}
     for table in (*TABLES, "all"):
-        for m in METHOD_ORDER:
+        for m in labels:
             recs = [r for r in mine if r["method"] == m and (table == "all" or rows[r["row"]].table == table)]
             if not recs:
                 continue
@@ -160,7 +164,7 @@ def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
             with_paper = [row for row in experiments.rows if row.name in row_names and m in row.paper]
             paper = f"{sum(row.paper[m] for row in with_paper)}/{10 * len(with_paper)}" if with_paper else "-"
             outcomes = Counter(r["outcome"] for r in recs)
-            lines.append(f"| {table} | {METHOD_LABEL[m]} | {cell} | {lifted}/{n} | {paper} | "
+            lines.append(f"| {table} | {labels[m]} | {cell} | {lifted}/{n} | {paper} | "
                          + " | ".join(str(outcomes.get(o, 0)) for o in failures) + " |")
     lines += ["", "Produced by `naf-bench tables` from the per-trial records in `results/records/`:", ""]
     lines += [f"- {p}" for p in provenance(mine)] if mine else ["- no records yet"]
