@@ -357,33 +357,41 @@ PLUGIN = "naf_bench_test_broken_method"
 
 
 @pytest.mark.slow
-def test_a_failing_trial_stops_the_sweep_naming_it_and_keeps_the_trials_in_flight(tmp_path, tiny_config, monkeypatch):
+def _install_plugin(tmp_path, monkeypatch, name: str, source: str) -> None:
+    """Write plugin module ``name`` (``source``) where this process and the spawned workers import it from; the
+    methods it registers and the module itself are forgotten after the test (monkeypatch undoes both)."""
     import os
     import sys
+
+    from naf_bench.methods import METHODS
+
+    (tmp_path / "plugin").mkdir()
+    (tmp_path / "plugin" / f"{name}.py").write_text(source)
+    monkeypatch.syspath_prepend(str(tmp_path / "plugin"))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path / "plugin"), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.setattr(METHODS, "_entries", dict(METHODS._entries))
+    sys.modules.pop(name, None)
+    # monkeypatch remembers the module as absent, so at teardown it drops the one the test imports
+    monkeypatch.setitem(sys.modules, name, None)
+    del sys.modules[name]
+
+
+def test_a_failing_trial_stops_the_sweep_naming_it_and_keeps_the_trials_in_flight(tmp_path, tiny_config, monkeypatch):
 
     from naf_bench.errors import NafBenchError
     from naf_bench.eval.runs import run_sweep
     from naf_bench.eval.tables import load_sweeps
-    from naf_bench.methods import METHODS
 
-    (tmp_path / "plugin").mkdir()
-    (tmp_path / "plugin" / f"{PLUGIN}.py").write_text(
-        "from naf_bench.methods import METHODS, Method\n"
-        "class Broken(Method):\n"
-        "    def transfer(self, *args, **kwargs):\n"
-        "        raise RuntimeError('broken on purpose')\n"
-        "METHODS.register(Broken('broken', 'the DFF field, and a transfer that raises', field='dff'))\n")
-    monkeypatch.syspath_prepend(str(tmp_path / "plugin"))
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path / "plugin"), os.environ.get("PYTHONPATH", "")]))
-    monkeypatch.setattr(METHODS, "_entries", dict(METHODS._entries))  # forget 'broken' after the test
-    monkeypatch.delitem(sys.modules, PLUGIN, raising=False)
+    _install_plugin(tmp_path, monkeypatch, PLUGIN,
+                    "from naf_bench.methods import METHODS, Method\n"
+                    "class Broken(Method):\n"
+                    "    def transfer(self, *args, **kwargs):\n"
+                    "        raise RuntimeError('broken on purpose')\n"
+                    "METHODS.register(Broken('broken', 'the DFF field, and a transfer that raises', field='dff'))\n")
     groups = [SweepGroup(ROW, "dff", (0,)), SweepGroup(ROW, "broken", (0, 1))]
-    try:
-        with pytest.raises(NafBenchError, match=r"broken on 'test/primitives' seed 0 failed:(.|\n)*broken on purpose"):
-            run_sweep(groups, tiny_config, tmp_path / "out", workers=2, plugins=(PLUGIN,),
-                      sweep_log=tmp_path / "out" / "sweeps", **QUIET)
-    finally:
-        sys.modules.pop(PLUGIN, None)
+    with pytest.raises(NafBenchError, match=r"broken on 'test/primitives' seed 0 failed:(.|\n)*broken on purpose"):
+        run_sweep(groups, tiny_config, tmp_path / "out", workers=2, plugins=(PLUGIN,),
+                  sweep_log=tmp_path / "out" / "sweeps", **QUIET)
     assert record_path(tmp_path / "out", ROW.name, "dff", 0).is_file()  # in flight beside the failure: recorded
     assert not (tmp_path / "out" / "records" / "test__primitives" / "broken").exists()
     [log] = load_sweeps(tmp_path / "out")
@@ -393,15 +401,12 @@ def test_a_failing_trial_stops_the_sweep_naming_it_and_keeps_the_trials_in_fligh
 @pytest.mark.slow
 def test_a_process_killed_during_a_trial_loses_only_that_trial_which_runs_again(tmp_path, tiny_config, monkeypatch):
     import os
-    import sys
 
     from naf_bench.eval.runs import run_sweep
-    from naf_bench.methods import METHODS
 
     plugin, markers = "naf_bench_test_dying_method", tmp_path / "markers"
     markers.mkdir()
-    (tmp_path / "plugin").mkdir()
-    (tmp_path / "plugin" / f"{plugin}.py").write_text(
+    _install_plugin(tmp_path, monkeypatch, plugin,
         "import os, signal\n"
         "from naf_bench.methods import METHODS, Method\n"
         "class DiesOnce(Method):\n"
@@ -412,15 +417,8 @@ def test_a_process_killed_during_a_trial_loses_only_that_trial_which_runs_again(
         "            os.kill(os.getpid(), signal.SIGKILL)\n"
         "        return super().transfer(*args, **kwargs)\n"
         "METHODS.register(DiesOnce('dies_once', 'the DFF method, its process killed in its first transfer', field='dff'))\n")
-    monkeypatch.syspath_prepend(str(tmp_path / "plugin"))
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path / "plugin"), os.environ.get("PYTHONPATH", "")]))
-    monkeypatch.setattr(METHODS, "_entries", dict(METHODS._entries))
-    monkeypatch.delitem(sys.modules, plugin, raising=False)
-    try:
-        result = run_sweep([SweepGroup(ROW, "dies_once", (0,)), SweepGroup(ROW, "dff", (0,))], tiny_config,
-                           tmp_path / "out", workers=2, plugins=(plugin,), **QUIET)
-    finally:
-        sys.modules.pop(plugin, None)
+    result = run_sweep([SweepGroup(ROW, "dies_once", (0,)), SweepGroup(ROW, "dff", (0,))], tiny_config,
+                       tmp_path / "out", workers=2, plugins=(plugin,), **QUIET)
     killed = (markers / "killed").read_text()
     assert killed != str(os.getpid()) and len(result.retried) == 1
     assert result.retried[0].startswith("the process running dies_once on 'test/primitives' seed 0 died (exit code -9)")
