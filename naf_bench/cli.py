@@ -385,7 +385,7 @@ def tables_cmd(
         if first_rows < 1:
             raise NafBenchError(f"--rows must be at least 1, got {first_rows}")
         selected = selected[:first_rows]
-    seeds = None
+    seeds, base = None, out
     if generalisation:
         if not exp.generalisation_seeds:
             raise NafBenchError("the experiments file has no [generalisation] seed set (seeds = [...])")
@@ -394,6 +394,10 @@ def tables_cmd(
     if not rebuild_only:
         run_tables(selected, methods, cfg, out, options, trials=trials, log=typer.echo, seeds=seeds)
     written = write_tables(exp, out) + (write_row_pictures(selected, methods, cfg, out) if pictures else [])
+    if generalisation:  # the generalisation blocks of the results folder's READMEs
+        from naf_bench.eval.readme_blocks import refresh_readmes
+
+        written += refresh_readmes(base)
     for path in written:
         typer.echo(f"wrote {path}")
 

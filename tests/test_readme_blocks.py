@@ -48,6 +48,16 @@ def test_summary_all_block_keeps_only_the_all_rows(tmp_path):
     assert blocks["summary-all"] == "| table | m |\n|---|---|\n| all | NAF |"
 
 
+def test_the_generalisation_blocks_come_from_the_held_out_seeds_results_folder(tmp_path):
+    (tmp_path / "tables").mkdir()
+    (tmp_path / "tables" / "summary.md").write_text("| table | m |\n|---|---|\n| all | table seeds |\n")
+    (tmp_path / "generalisation" / "tables").mkdir(parents=True)
+    (tmp_path / "generalisation" / "tables" / "summary.md").write_text("| table | m |\n|---|---|\n| all | held out |\n")
+    blocks = readme_blocks(tmp_path)
+    assert blocks["generalisation"] == "| table | m |\n|---|---|\n| all | held out |"
+    assert "table seeds" in blocks["summary"] and "generalisation-paired" not in blocks
+
+
 @pytest.mark.parametrize("readme", ["README.md", "results/README.md"])
 def test_committed_readme_blocks_equal_the_committed_tables(readme):
     bodies = block_bodies((ROOT / readme).read_text())

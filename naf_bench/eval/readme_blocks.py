@@ -20,14 +20,17 @@ from pathlib import Path
 from naf_bench.io import atomic_write_bytes
 
 BLOCK_SOURCES = {
-    "summary": ("summary.md", None),
-    "summary-all": ("summary.md", "| all |"),
-    "comparison": ("comparison.md", None),
-    "paired": ("paired.md", None),
-    "ablation": ("ablation.md", None),
-    "sweeps": ("sweeps.md", None),
+    "summary": ("tables/summary.md", None),
+    "summary-all": ("tables/summary.md", "| all |"),
+    "comparison": ("tables/comparison.md", None),
+    "paired": ("tables/paired.md", None),
+    "ablation": ("tables/ablation.md", None),
+    "sweeps": ("tables/sweeps.md", None),
+    "generalisation": ("generalisation/tables/summary.md", None),
+    "generalisation-paired": ("generalisation/tables/paired.md", None),
 }
-"""Block name -> (table file under ``tables/``, row filter: keep only rows starting with it, or None for all)."""
+"""Block name -> (table file under the results folder, row filter: keep only rows starting with it, or None for
+all). The generalisation blocks come from the held-out seeds' own results folder (``tables --generalisation``)."""
 
 
 def _markdown_table(text: str, row_prefix: str | None) -> str:
@@ -48,10 +51,10 @@ def _markdown_table(text: str, row_prefix: str | None) -> str:
 
 
 def readme_blocks(results: Path) -> dict[str, str]:
-    """Every block whose source table exists under ``results/tables``, by block name."""
+    """Every block whose source table exists under ``results``, by block name."""
     blocks = {}
     for name, (file, prefix) in BLOCK_SOURCES.items():
-        path = Path(results) / "tables" / file
+        path = Path(results) / file
         if path.is_file():
             blocks[name] = _markdown_table(path.read_text(), prefix)
     return blocks
