@@ -364,13 +364,13 @@ def tables_cmd(
     out: Path = typer.Option(Path("results"), "--out", help="Results folder (records, tables)."),
     rebuild_only: bool = typer.Option(False, "--rebuild-only", help="Run nothing: rebuild the tables from the records."),
     generalisation: bool = typer.Option(False, "--generalisation", help="Run every row on the held-out seed set of the experiments file instead of the rows' seeds, as a results folder of its own: OUT/generalisation/."),
-    pictures: bool = typer.Option(True, "--pictures/--no-pictures", help="Draw the demo, the transferred grasp and its trajectory for each row's first seed."),
+    pictures: bool = typer.Option(True, "--pictures/--no-pictures", help="Draw the demo, the transferred grasp and its trajectory for each row's first seed (figures/rows/), and a typical success and failure of each method (figures/typical/)."),
     options: RunOptions = RunOptions(),
 ) -> None:
     """Run (or reuse) every row for every method as one sweep (its wall time kept in OUT/sweeps/) and write
     results/tables/ (Markdown and LaTeX, paper numbers beside)."""
     from naf_bench.eval.experiments import load_experiments
-    from naf_bench.eval.tables import run_tables, write_row_pictures, write_tables
+    from naf_bench.eval.tables import run_tables, write_row_pictures, write_tables, write_typical_pictures
     from naf_bench.io import ensure_writable_dir
 
     methods = methods or ["oracle", "naf", "sparsedff", "dff"]
@@ -393,7 +393,9 @@ def tables_cmd(
     ensure_writable_dir(out)
     if not rebuild_only:
         run_tables(selected, methods, cfg, out, options, trials=trials, log=typer.echo, seeds=seeds)
-    written = write_tables(exp, out) + (write_row_pictures(selected, methods, cfg, out) if pictures else [])
+    written = write_tables(exp, out)
+    if pictures:
+        written += write_row_pictures(selected, methods, cfg, out) + write_typical_pictures(exp, methods, cfg, out)
     if generalisation:  # the generalisation blocks of the results folder's READMEs
         from naf_bench.eval.readme_blocks import refresh_readmes
 

@@ -194,6 +194,27 @@ def test_the_summary_lists_the_control_methods_where_they_have_records_and_no_pa
     assert "dff_sharp" not in (tmp_path / "tables" / "scene.md").read_text()  # not a column of the paper's tables
 
 
+def test_typical_trials_are_the_first_success_and_the_first_of_the_most_common_failure_in_row_order():
+    from naf_bench.eval.experiments import load_experiments
+    from naf_bench.eval.tables import typical_trials
+
+    exp = load_experiments()
+    first, second = exp.rows[0].name, exp.rows[1].name
+    records = [{"row": second, "method": "dff", "seed": 0, "outcome": "success"},
+               {"row": first, "method": "dff", "seed": 3, "outcome": "dropped"},
+               {"row": first, "method": "dff", "seed": 1, "outcome": "missed"},
+               {"row": second, "method": "dff", "seed": 1, "outcome": "dropped"},
+               {"row": first, "method": "dff", "seed": 2, "outcome": "success"},
+               {"row": first, "method": "naf", "seed": 0, "outcome": "slipped"},
+               {"row": "not/a/row", "method": "dff", "seed": 0, "outcome": "success"}]
+    chosen = typical_trials(exp, records, "dff")
+    assert set(chosen) == {"success", "dropped"}
+    assert (chosen["success"]["row"], chosen["success"]["seed"]) == (first, 2)
+    assert (chosen["dropped"]["row"], chosen["dropped"]["seed"]) == (first, 3)
+    assert typical_trials(exp, records, "naf") == {"slipped": records[5]}
+    assert typical_trials(exp, records, "oracle") == {}
+
+
 def test_methods_registry_is_open_to_new_methods():
     from naf_bench.methods import METHODS, Method
 

@@ -335,6 +335,43 @@ def write_row_pictures(rows, methods, cfg, out: Path) -> list[Path]:
     return written
 
 
+def typical_trials(experiments: Experiments, records: list[dict], method: str) -> dict[str, dict]:
+    """A typical success and a typical failure of ``method`` among the table records: ``{"success": record,
+    OUTCOME: record}`` for the success and for the method's most common failure outcome (ties: the earlier in
+    OUTCOMES), each the first such trial in table-row order and seed order; a key is absent where no trial has it."""
+    from naf_bench.lift.protocol import OUTCOMES
+
+    order = {row.name: i for i, row in enumerate(experiments.rows)}
+    mine = sorted((r for r in records if r.get("method") == method and r.get("row") in order and "outcome" in r),
+                  key=lambda r: (order[r["row"]], r["seed"]))
+    failures = Counter(r["outcome"] for r in mine if r["outcome"] != "success")
+    chosen = {}
+    if any(r["outcome"] == "success" for r in mine):
+        chosen["success"] = next(r for r in mine if r["outcome"] == "success")
+    if failures:
+        worst = max(failures, key=lambda o: (failures[o], -OUTCOMES.index(o)))
+        chosen[worst] = next(r for r in mine if r["outcome"] == worst)
+    return chosen
+
+
+def write_typical_pictures(experiments: Experiments, methods, cfg, out: Path) -> list[Path]:
+    """``out/figures/typical/<method>__<outcome>.png``: a typical success and a typical failure of each method
+    (:func:`typical_trials`), drawn from their records as the per-row pictures are."""
+    from naf_bench.eval.pictures import transfer_figure
+    from naf_bench.eval.records import record_path
+
+    records = load_records(out)
+    folder = Path(out) / "figures" / "typical"
+    written = []
+    for method in methods:
+        for outcome, rec in typical_trials(experiments, records, method).items():
+            folder.mkdir(parents=True, exist_ok=True)
+            path = folder / f"{method}__{outcome}.png"
+            atomic_write_bytes(path, transfer_figure(record_path(out, rec["row"], method, rec["seed"]), cfg))
+            written.append(path)
+    return written
+
+
 # -- the ablation --------------------------------------------------------------------
 
 
