@@ -113,3 +113,29 @@ def test_depth_noise_grows_with_depth_and_can_be_switched_off():
     far = (noisy[52:] - 1.6).std()
     assert far > 1.5 * near > 0
     assert np.all(noisy[49:51] == 0)  # the 0.8 m jump invalidates the pixels beside it
+
+
+def test_a_cloud_written_as_ply_reads_back_with_every_id_and_colour(primitives_clean, tmp_path):
+    from naf_bench.sensing.pointcloud import read_ply, write_ply
+
+    cloud = primitives_clean.cloud
+    write_ply(tmp_path / "c.ply", cloud)
+    back = read_ply(tmp_path / "c.ply")
+    np.testing.assert_array_equal(back.points, cloud.points.astype(np.float32))
+    for attr in ("colors", "view_ids", "object_ids", "part_ids"):
+        np.testing.assert_array_equal(getattr(back, attr), getattr(cloud, attr), err_msg=attr)
+    assert (tmp_path / "c.ply").read_bytes().startswith(b"ply\nformat binary_little_endian 1.0\n")
+
+
+def test_a_ply_without_the_id_properties_is_refused_naming_what_is_missing(tmp_path):
+    import trimesh
+
+    from naf_bench.errors import NafBenchError
+    from naf_bench.sensing.pointcloud import read_ply
+
+    trimesh.PointCloud(np.zeros((3, 3))).export(tmp_path / "bare.ply")
+    with pytest.raises(NafBenchError, match=r"bare.ply: PLY vertex properties \[.*'view', 'object', 'part'\] missing"):
+        read_ply(tmp_path / "bare.ply")
+    (tmp_path / "junk.ply").write_bytes(b"not a ply")
+    with pytest.raises(NafBenchError, match="junk.ply: not a PLY point cloud"):
+        read_ply(tmp_path / "junk.ply")

@@ -126,8 +126,10 @@ def farthest_point_sampling(points: np.ndarray, count: int) -> np.ndarray:
     """Indices of ``count`` points spread by greedy farthest-point sampling (all of them if fewer).
 
     The first point is the one farthest from the centroid, so the result does
-    not depend on the order of the input points (barring exact ties). The
-    indices come back sorted.
+    not depend on the order of the input points (barring exact ties); this is
+    why it is not Open3D's farthest-point sampler, which starts at the first
+    input point (and Open3D is not a dependency: see
+    :mod:`naf_bench.sensing.pointcloud`). The indices come back sorted.
     """
     n = len(points)
     if count <= 0 or count >= n:

@@ -3,6 +3,16 @@
 Every point keeps where it came from (view id and pixel) and what it sees
 (colour, object id, part id), so later stages can gather per-pixel features
 and score grasps by part.
+
+Why the filters are ours and not Open3D's (its wheel is hundreds of MB with a
+web-app stack among its requirements, for four short functions):
+``voxel_downsample`` keeps one real point a voxel, so its object and part ids
+stay exact, where Open3D's voxel filter averages points and their attributes;
+``fit_plane_ransac`` draws its hypotheses from the numpy Generator it is given,
+where Open3D's plane segmentation draws from a process-wide generator (seeded
+by a global call), against the project's rule of injected randomness; the
+isolated-point filter is scipy's KD-tree radius count, as Open3D's is. PLY goes
+through trimesh, already a dependency.
 """
 
 from __future__ import annotations
@@ -14,11 +24,8 @@ import numpy as np
 from naf_bench.config import CloudConfig
 from naf_bench.sensing.cameras import RGBDView
 
-PLY_DTYPE = np.dtype(
-    [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
-     ("view", "<i2"), ("object", "<i4"), ("part", "<i2")]
-)
-"""Vertex record of the PLY files naf-bench writes."""
+PLY_ATTRIBUTES = (("view", "view_ids", np.int16), ("object", "object_ids", np.int32), ("part", "part_ids", np.int16))
+"""The extra vertex properties of the PLY files naf-bench writes: (PLY name, :class:`PointCloud` field, type)."""
 
 
 @dataclass(frozen=True)
@@ -182,38 +189,45 @@ def segment_views(views: list[RGBDView], mode: str, cfg: CloudConfig, rng: np.ra
 
 
 def write_ply(path, cloud: PointCloud) -> None:
-    """Binary little-endian PLY with position, colour, view, object and part ids."""
-    n = len(cloud)
-    rec = np.empty(n, dtype=PLY_DTYPE)
-    rec["x"], rec["y"], rec["z"] = cloud.points.T
-    rec["red"], rec["green"], rec["blue"] = cloud.colors.T
-    rec["view"], rec["object"], rec["part"] = cloud.view_ids, cloud.object_ids, cloud.part_ids
-    header = (
-        "ply\nformat binary_little_endian 1.0\n"
-        "comment naf-bench fused cloud, world frame (z up, table-top centre), metres\n"
-        f"element vertex {n}\n"
-        "property float x\nproperty float y\nproperty float z\n"
-        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-        "property short view\nproperty int object\nproperty short part\nend_header\n"
-    )
+    """Binary little-endian PLY (trimesh's writer): position (float, m, world frame), colour (uchar, with an opaque
+    alpha), and the per-point ``view`` (short), ``object`` (int) and ``part`` (short) ids as extra vertex properties
+    (:data:`PLY_ATTRIBUTES`), which MeshLab, CloudCompare and Open3D read as scalar fields."""
+    import trimesh
+
+    points = np.asarray(cloud.points, dtype=np.float64).reshape(-1, 3)
+    carrier = trimesh.Trimesh(vertices=points, faces=np.zeros((0, 3), dtype=np.int64), process=False)
+    rgba = np.concatenate([cloud.colors.astype(np.uint8), np.full((len(points), 1), 255, np.uint8)], axis=1)
+    carrier.visual = trimesh.visual.ColorVisuals(carrier, vertex_colors=rgba)
+    for name, attr, dtype in PLY_ATTRIBUTES:
+        carrier.vertex_attributes[name] = getattr(cloud, attr).astype(dtype)
+    data = trimesh.exchange.ply.export_ply(carrier, encoding="binary", include_attributes=True)
     with open(path, "wb") as fh:
-        fh.write(header.encode("ascii"))
-        fh.write(rec.tobytes())
+        fh.write(data)
 
 
 def read_ply(path) -> PointCloud:
-    """Read a PLY written by :func:`write_ply`."""
-    with open(path, "rb") as fh:
-        data = fh.read()
-    end = data.index(b"end_header\n") + len(b"end_header\n")
-    header = data[:end].decode("ascii")
-    n = int(next(line.split()[2] for line in header.splitlines() if line.startswith("element vertex")))
-    rec = np.frombuffer(data[end:], dtype=PLY_DTYPE, count=n)
+    """Read a PLY written by :func:`write_ply` (trimesh's reader; the id properties from its typed vertex table).
+    Pixels are not stored: they come back as zeros."""
+    import trimesh
+
+    from naf_bench.errors import NafBenchError
+
+    try:
+        loaded = trimesh.load(str(path), file_type="ply", process=False)
+        vertex = loaded.metadata["_ply_raw"]["vertex"]["data"]  # trimesh keeps the file's typed vertex records here
+    except Exception as exc:  # noqa: BLE001  trimesh's parser raises whatever a malformed file trips (IndexError too)
+        raise NafBenchError(f"{path}: not a PLY point cloud naf-bench can read ({exc})") from None
+    missing = [name for name in ("x", "y", "z", "red", "green", "blue", *(n for n, _, _ in PLY_ATTRIBUTES))
+               if name not in vertex.dtype.names]
+    if missing:
+        raise NafBenchError(f"{path}: PLY vertex properties {missing} missing; naf-bench writes "
+                            f"x y z red green blue {' '.join(n for n, _, _ in PLY_ATTRIBUTES)}")
+    n = len(vertex)
     return PointCloud(
-        points=np.stack([rec["x"], rec["y"], rec["z"]], axis=1),
-        colors=np.stack([rec["red"], rec["green"], rec["blue"]], axis=1),
-        view_ids=rec["view"].astype(np.int16),
+        points=np.stack([vertex["x"], vertex["y"], vertex["z"]], axis=1).astype(np.float32),
+        colors=np.stack([vertex["red"], vertex["green"], vertex["blue"]], axis=1).astype(np.uint8),
+        view_ids=vertex["view"].astype(np.int16),
         pixels=np.zeros((n, 2), dtype=np.int32),
-        object_ids=rec["object"].astype(np.int32),
-        part_ids=rec["part"].astype(np.int16),
+        object_ids=vertex["object"].astype(np.int32),
+        part_ids=vertex["part"].astype(np.int16),
     )
