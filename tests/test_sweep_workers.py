@@ -423,3 +423,15 @@ def test_a_process_killed_during_a_trial_loses_only_that_trial_which_runs_again(
     assert killed != str(os.getpid()) and len(result.retried) == 1
     assert result.retried[0].startswith("the process running dies_once on 'test/primitives' seed 0 died (exit code -9)")
     assert record_path(tmp_path / "out", ROW.name, "dies_once", 0).is_file() and result.trials_run == 2
+
+
+def test_a_worker_fixes_its_software_versions_when_it_starts_so_a_later_commit_is_not_named(monkeypatch):
+    import torch
+
+    from naf_bench.eval.records import software_versions
+    from naf_bench.eval.runs import setup_worker
+
+    monkeypatch.setattr(torch, "set_num_threads", lambda n: None)  # this process's threads stay as they are
+    software_versions.cache_clear()
+    assert setup_worker(1, ()) is None
+    assert software_versions.cache_info().currsize == 1

@@ -311,8 +311,11 @@ def setup_worker(threads: int, plugins: tuple[str, ...]) -> str | None:
     job it is given), else None."""
     import traceback
 
+    from naf_bench.eval.records import software_versions
+
     os.environ.setdefault("MUJOCO_GL", "egl")
     torch.set_num_threads(threads)
+    software_versions()  # cached now: records name the commit this process loaded, not one made while it runs
     try:
         load_plugins(plugins)
     except Exception:  # noqa: BLE001  reported as the failure of the first trial it is given
