@@ -15,11 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from naf_bench.eval.comparison import LABEL, row_text
+from naf_bench.eval.comparison import LABEL as METHOD_LABEL
+from naf_bench.eval.comparison import row_text
 from naf_bench.eval.experiments import Experiments
 
-PAIRS = (("naf", "sparsedff"), ("naf", "dff"))
-"""(method, baseline) pairs compared per row."""
+PAIRS = (("naf", "sparsedff"), ("naf", "dff"), ("naf", "dff_sharp"), ("naf", "naf_idw_residual"))
+"""(method, baseline) pairs compared per row, where both have records: NAF against the paper's baselines, then
+against the control methods (docs/naf.md: is a gain attention or sharpening?)."""
+LABEL = {**METHOD_LABEL, "dff_sharp": "dff_sharp", "naf_idw_residual": "naf_idw_residual"}
 ALPHA = 0.05
 """Two-sided significance level of the exact test and 1 - coverage of the bootstrap interval."""
 BOOTSTRAP_SAMPLES = 10_000
@@ -72,7 +75,7 @@ def paired_markdown(experiments: Experiments, groups: dict[tuple[str, str], list
     header = ["table", "row (demo -> test, pre-training)", "pair", "seeds", "difference (pp)", "95% bootstrap (pp)",
               "only first / only second", "exact McNemar p", "smallest detectable (pp)"]
     lines = ["# Paired comparisons per row (same seeds)", "",
-             "Per row, NAF against each baseline over the seeds both ran: the difference of success rates in "
+             "Per row, NAF against each baseline (and each control method, where it ran) over the seeds both ran: the difference of success rates in "
              "percentage points, a 95% paired-bootstrap interval (seeds resampled with replacement, "
              f"{BOOTSTRAP_SAMPLES} resamples, seed {BOOTSTRAP_SEED}), the discordant seeds (first method succeeds and "
              "the second not / the reverse), the two-sided exact McNemar p-value, and the smallest difference that "

@@ -19,6 +19,9 @@ from pathlib import Path
 
 from naf_bench.io import atomic_write_bytes
 
+BULLETS = "- "
+"""A block source's marker for "copy the first bullet list" (the findings, :mod:`naf_bench.eval.findings`)."""
+
 BLOCK_SOURCES = {
     "summary": ("tables/summary.md", None),
     "summary-all": ("tables/summary.md", "| all |"),
@@ -28,9 +31,13 @@ BLOCK_SOURCES = {
     "sweeps": ("tables/sweeps.md", None),
     "generalisation": ("generalisation/tables/summary.md", None),
     "generalisation-paired": ("generalisation/tables/paired.md", None),
+    "findings": ("tables/findings.md", BULLETS),
+    "generalisation-findings": ("generalisation/tables/findings.md", BULLETS),
+    "feature-ablation": ("feature_ablation/table.md", None),
 }
-"""Block name -> (table file under the results folder, row filter: keep only rows starting with it, or None for
-all). The generalisation blocks come from the held-out seeds' own results folder (``tables --generalisation``)."""
+"""Block name -> (file under the results folder, what to copy: the first Markdown table, its rows filtered to those
+starting with the given text (None: all rows), or, for :data:`BULLETS`, the file's first bullet list). The
+generalisation blocks come from the held-out seeds' own results folder (``tables --generalisation``)."""
 
 
 def _markdown_table(text: str, row_prefix: str | None) -> str:
@@ -50,13 +57,28 @@ def _markdown_table(text: str, row_prefix: str | None) -> str:
     return "\n".join([header, rule, *rows])
 
 
+def _bullet_list(text: str) -> str:
+    """The first bullet list of ``text``: its ``- `` lines and their indented continuations."""
+    lines = text.splitlines()
+    start = next((i for i, line in enumerate(lines) if line.startswith(BULLETS)), None)
+    if start is None:
+        return ""
+    items = []
+    for line in lines[start:]:
+        if not (line.startswith(BULLETS) or (line.startswith("  ") and line.strip())):
+            break
+        items.append(line)
+    return "\n".join(items)
+
+
 def readme_blocks(results: Path) -> dict[str, str]:
     """Every block whose source table exists under ``results``, by block name."""
     blocks = {}
     for name, (file, prefix) in BLOCK_SOURCES.items():
         path = Path(results) / file
         if path.is_file():
-            blocks[name] = _markdown_table(path.read_text(), prefix)
+            text = path.read_text()
+            blocks[name] = _bullet_list(text) if prefix == BULLETS else _markdown_table(text, prefix)
     return blocks
 
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from naf_bench.eval.comparison import comparison_markdown, count, rate_cell
 from naf_bench.eval.experiments import TABLES, Experiments
+from naf_bench.eval.findings import findings_markdown
 from naf_bench.eval.paired import paired_markdown
 from naf_bench.eval.readme_blocks import refresh_readmes
 from naf_bench.eval.records import load_records
@@ -207,7 +208,7 @@ def outcomes_figure(experiments: Experiments, records: list[dict]) -> bytes:
 
 
 def write_tables(experiments: Experiments, results: Path) -> list[Path]:
-    """Rebuild every table under ``results/tables`` (per table, summary, comparison, and the sweeps' wall times from
+    """Rebuild every table under ``results/tables`` (per table, summary, comparison, paired, the findings, and the sweeps' wall times from
     ``results/sweeps`` where there are any) and the outcomes figure from ``results/records``; the paths written
     (with the READMEs whose generated blocks changed)."""
     records = load_records(results)
@@ -221,7 +222,7 @@ def write_tables(experiments: Experiments, results: Path) -> list[Path]:
             atomic_write_bytes(path, text.encode())
             written.append(path)
     for name, text in (("summary.md", summary_markdown(experiments, records)), ("comparison.md", comparison_markdown(experiments, groups)),
-                       ("paired.md", paired_markdown(experiments, groups))):
+                       ("paired.md", paired_markdown(experiments, groups)), ("findings.md", findings_markdown(experiments, groups))):
         path = out / name
         atomic_write_bytes(path, text.encode())
         written.append(path)
