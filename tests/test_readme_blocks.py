@@ -72,12 +72,19 @@ def test_results_readme_has_the_summary_and_comparison_blocks():
     assert {"summary", "comparison"} <= set(block_bodies((RESULTS / "README.md").read_text()))
 
 
-def test_committed_tables_are_rebuilt_identically_from_the_committed_records(tmp_path):
-    """Every table `naf-bench tables` writes (per table .md/.tex, summary, comparison) is committed and up to date."""
-    shutil.copytree(RESULTS / "records", tmp_path / "records")
+@pytest.mark.parametrize("folder", ["results", "results/generalisation"])
+def test_committed_tables_are_rebuilt_identically_from_the_committed_records(folder, tmp_path):
+    """Every table `naf-bench tables` writes (per table .md/.tex, summary, comparison, paired, findings, sweeps) is
+    committed and up to date, for the tables' seeds and for the held-out generalisation seeds."""
+    results = ROOT / folder
+    if folder != "results" and not (results / "records").is_dir():
+        pytest.skip(f"{folder} has no records yet")
+    shutil.copytree(results / "records", tmp_path / "records")
+    if (results / "sweeps").is_dir():  # the sweeps' wall times (tables/sweeps.md) come from the sweeps' own logs
+        shutil.copytree(results / "sweeps", tmp_path / "sweeps")
     write_tables(load_experiments(), tmp_path)
     rebuilt = sorted(p.name for p in (tmp_path / "tables").iterdir())
-    committed = sorted(p.name for p in (RESULTS / "tables").iterdir() if p.name != "ablation.md")  # ablation: `naf-bench ablate`
-    assert "comparison.md" in rebuilt and committed == rebuilt, "results/tables differs in its files (run `naf-bench tables --rebuild-only`)"
+    committed = sorted(p.name for p in (results / "tables").iterdir() if p.name != "ablation.md")  # ablation: `naf-bench ablate`
+    assert "comparison.md" in rebuilt and committed == rebuilt, f"{folder}/tables differs in its files (run `naf-bench tables --rebuild-only`)"
     for name in rebuilt:
-        assert (tmp_path / "tables" / name).read_text() == (RESULTS / "tables" / name).read_text(), f"{name} is stale"
+        assert (tmp_path / "tables" / name).read_text() == (results / "tables" / name).read_text(), f"{folder}/tables/{name} is stale"
