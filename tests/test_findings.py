@@ -95,3 +95,10 @@ def test_the_findings_block_copies_the_nested_list_from_the_tables(experiments, 
     block = readme_blocks(tmp_path)["findings"]
     assert block.startswith("- **Ceiling.**") and "\n  - NAF 3/10" in block
     assert "Produced by" not in block
+
+
+def test_where_the_hands_end_is_the_median_query_distance_per_table(experiments):
+    row = experiments.rows[0]
+    recs = [dict(r, query_to_target_part_m=d) for r, d in zip(_records(row.name, "naf", 0, 3), (0.02, 0.40, 0.50))]
+    text = _finding(findings(experiments, {(row.name, "naf"): recs}), "**Where the hands end**")
+    assert f"NAF {row.table} 40.0" in text

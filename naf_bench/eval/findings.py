@@ -20,7 +20,7 @@ from naf_bench.eval.paired import ALPHA, mcnemar_exact, paired_outcomes
 
 CEILING_BAR = 9
 """The calibration issue's bar: the oracle succeeds in at least this many of a row's 10 seeds."""
-LABEL = {"naf": "NAF", "sparsedff": "SparseDFF", "dff": "DFF", "oracle": "the oracle",
+LABEL = {"naf": "NAF", "sparsedff": "SparseDFF", "dff": "DFF", "oracle": "oracle",
          "dff_sharp": "dff_sharp", "naf_idw_residual": "naf_idw_residual"}
 CONTROLS = ("dff_sharp", "naf_idw_residual")
 """The control methods (docs/naf.md): DFF with NAF's learned sharpness, and NAF's former IDW-residual decoder."""
@@ -139,6 +139,28 @@ def _failures(experiments: Experiments, groups, methods) -> str | None:
     return ("**How they fail** (most common outcomes): " + "; ".join(parts) + ".") if parts else None
 
 
+def _where_hands_end(experiments: Experiments, groups, methods) -> str | None:
+    """Median distance from the optimised hand's query points to the target part, per method and table: a hand
+    that ends far from the target never had a chance in the lift test, whatever the controller does."""
+    from statistics import median
+
+    tables = {row.name: row.table for row in experiments.rows}
+    parts = []
+    for m in methods:
+        by_table: dict[str, list[float]] = {}
+        for (row, method), recs in groups.items():
+            if method == m and row in tables:
+                by_table.setdefault(tables[row], []).extend(
+                    float(r["query_to_target_part_m"]) for r in recs if r.get("query_to_target_part_m") is not None)
+        cells = [f"{t} {100 * median(v):.1f}" for t in dict.fromkeys(tables.values()) if (v := by_table.get(t))]
+        if cells:
+            parts.append(f"{LABEL[m]} " + ", ".join(cells))
+    if not parts:
+        return None
+    return ("**Where the hands end** (median distance in cm from the optimised hand's query points to the target part, "
+            "per table): " + "; ".join(parts) + ".")
+
+
 def _controls(experiments: Experiments, groups) -> str | None:
     parts = []
     for control in CONTROLS:
@@ -165,7 +187,7 @@ def findings(experiments: Experiments, groups: dict[tuple[str, str], list[dict]]
     if any(per_method):
         lines.append("**Each method against its ceiling and the paper**:\n" + "\n".join(f"  - {p}" for p in per_method if p))
     lines += [_order(experiments, groups), _paired(experiments, groups), _failures(experiments, groups, methods),
-              _controls(experiments, groups)]
+              _where_hands_end(experiments, groups, ["oracle", *methods]), _controls(experiments, groups)]
     return [line for line in lines if line]
 
 
