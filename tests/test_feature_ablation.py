@@ -1,6 +1,7 @@
 """The feature-quality ablation (issue 14): flaw levels and cells, the [feature_ablation] section, records written and
 resumed on a tiny sweep, the table's cells and the generated paragraph."""
 
+import json
 import math
 import re
 
@@ -145,6 +146,10 @@ def test_a_tiny_sweep_writes_one_record_per_cell_method_and_seed(tiny_sweep):
     assert len({r["config_hash"] for r in records if r["method"] == "naf"}) == 2
     assert [p.name for p in written] == ["table.md", "figure.png"] and all(p.stat().st_size > 0 for p in written)
     assert "6 to run" in log[0]
+    (wall_log,) = (out / "feature_ablation" / "sweeps").glob("run_*.json")  # the run's wall time, as the tables keep theirs
+    wall = json.loads(wall_log.read_text())
+    assert wall["status"] == "complete" and wall["trials_planned"] == 6 and wall["wall_s"] > 0
+    assert wall["flaws"] == ["view_noise"] and wall["methods"] == list(METHODS)
 
 
 @pytest.mark.slow
@@ -163,6 +168,7 @@ def test_a_rerun_resumes_without_repeating_a_trial(tiny_sweep, tiny_config, monk
                             levels=[0.0, 1.0], lift=False, progress=False, log=log.append)
     assert "6 trials recorded, 0 to run" in log[0]
     assert {p: p.stat().st_mtime_ns for p in files} == before
+    assert len(list((out / "feature_ablation" / "sweeps").glob("run_*.json"))) == 1  # nothing ran: no wall-time log
 
 
 @pytest.mark.slow

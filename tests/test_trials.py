@@ -470,3 +470,4 @@ def test_ablation_on_two_workers_gives_the_serial_records_and_resumes_without_re
     before = {p: p.stat().st_mtime_ns for p in (parallel / "ablation").rglob("seed_*.json")}
     ablation.run_ablation(tiny_config, parallel, trials=1, counts=[1], log=lambda s: None, workers=2)
     assert {p: p.stat().st_mtime_ns for p in (parallel / "ablation").rglob("seed_*.json")} == before
+    assert len(list((parallel / "ablation" / "sweeps").glob("sweep_*.json"))) == 1  # its wall time; the rerun ran nothing

@@ -69,6 +69,7 @@ def run_ablation(cfg: BenchConfig, out: Path, trials: int | None = None, counts=
     root = Path(out) / "ablation"
     groups = [SweepGroup(row, "naf", tuple(seeds), functools.partial(_ablation_job, setting=AblationSetting(k, with_demo)))
               for row, k, with_demo in ablation_rows(counts, seeds)]
+    # the sweep's wall time goes to OUT/ablation/sweeps/, as the tables' does to OUT/sweeps/
     run_sweep(groups, cfg, root, resume=True, workers=workers, threads=threads, device=device, log=log,
-              executor=executor, ray_address=ray_address)
+              executor=executor, ray_address=ray_address, sweep_log=root / "sweeps")
     return write_ablation(Path(out), load_records(root))

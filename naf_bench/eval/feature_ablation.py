@@ -23,8 +23,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections import defaultdict
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable, Iterable
 
@@ -229,8 +231,34 @@ def run_feature_ablation(cfg: BenchConfig, out: Path, rows: Iterable[Row] | None
     missing = sum(len(v) for job in jobs.values() for v in job.missing.values())
     log(f"feature ablation: {len(cells)} cells x {len(methods)} methods x {len(seeds)} seeds; "
         f"{len(cells) * len(methods) * len(seeds) - missing} trials recorded, {missing} to run")
-    run_jobs([j for j in jobs.values() if any(j.missing.values())], seeds, root, device, progress, log)
+    started, status, t0 = datetime.now(timezone.utc), "interrupted", time.perf_counter()
+    try:
+        run_jobs([j for j in jobs.values() if any(j.missing.values())], seeds, root, device, progress, log)
+        status = "complete"
+    finally:
+        if missing:  # the run's wall time, as the tables' sweeps keep theirs (OUT/feature_ablation/sweeps/)
+            write_wall_time(root / "sweeps", started, time.perf_counter() - t0, status, missing,
+                            {"rows": [r.name for r in rows], "methods": methods, "flaws": flaws, "seeds": seeds})
     return write_feature_ablation(Path(out), load_records(root))
+
+
+def write_wall_time(folder: Path, started: datetime, wall_s: float, status: str, trials: int, what: dict) -> Path:
+    """``folder/run_<UTC start>.json``: how long one ``ablate-features`` process took for the trials it ran (wall s,
+    measured by itself), what it ran, and the versions; the path written."""
+    from naf_bench.eval.records import software_versions
+    from naf_bench.io import atomic_write_json, ensure_writable_dir
+
+    folder = ensure_writable_dir(Path(folder))
+    stamp = started.strftime("%Y-%m-%dT%H-%M-%SZ")
+    path, n = folder / f"run_{stamp}.json", 1
+    while path.exists():  # two processes started in the same second
+        n += 1
+        path = folder / f"run_{stamp}_{n}.json"
+    atomic_write_json(path, {"status": status, "started_utc": started.isoformat(timespec="seconds"),
+                             "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                             "wall_s": round(wall_s, 3), "trials_planned": trials, **what,
+                             "versions": software_versions()})
+    return path
 
 
 def run_jobs(jobs: list[Job], seeds, root: Path, device: str, progress: bool, log: Callable[[str], None]) -> None:
