@@ -393,13 +393,14 @@ def tables_cmd(
     ensure_writable_dir(out)
     if not rebuild_only:
         run_tables(selected, methods, cfg, out, options, trials=trials, log=typer.echo, seeds=seeds)
-    written = write_tables(exp, out)
+    written = write_tables(exp, out, regeneration=not generalisation)
     if pictures:
         written += write_row_pictures(selected, methods, cfg, out) + write_typical_pictures(exp, methods, cfg, out)
-    if generalisation:  # the generalisation blocks of the results folder's READMEs
+    if generalisation:  # the regeneration's wall time and the generalisation blocks of the results folder's READMEs
         from naf_bench.eval.readme_blocks import refresh_readmes
+        from naf_bench.eval.regeneration import write_regeneration
 
-        written += refresh_readmes(base)
+        written += write_regeneration(base) + refresh_readmes(base)
     for path in written:
         typer.echo(f"wrote {path}")
 

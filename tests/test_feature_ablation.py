@@ -144,7 +144,8 @@ def test_a_tiny_sweep_writes_one_record_per_cell_method_and_seed(tiny_sweep):
         assert r["config"]["features"]["synthetic"]["view_noise"] == want == r["feature_ablation"]["flaws"]["view_noise"]
     # each flaw level has its own settings, so its own hash (and its own pre-training)
     assert len({r["config_hash"] for r in records if r["method"] == "naf"}) == 2
-    assert [p.name for p in written] == ["table.md", "figure.png"] and all(p.stat().st_size > 0 for p in written)
+    assert [p.name for p in written[:2]] == ["table.md", "figure.png"] and all(p.stat().st_size > 0 for p in written)
+    assert [p.name for p in written[2:]] == ["regeneration.md"]  # the whole regeneration's wall time, now with this step
     assert "6 to run" in log[0]
     (wall_log,) = (out / "feature_ablation" / "sweeps").glob("run_*.json")  # the run's wall time, as the tables keep theirs
     wall = json.loads(wall_log.read_text())

@@ -84,7 +84,18 @@ def test_committed_tables_are_rebuilt_identically_from_the_committed_records(fol
         shutil.copytree(results / "sweeps", tmp_path / "sweeps")
     write_tables(load_experiments(), tmp_path)
     rebuilt = sorted(p.name for p in (tmp_path / "tables").iterdir())
-    committed = sorted(p.name for p in (results / "tables").iterdir() if p.name != "ablation.md")  # ablation: `naf-bench ablate`
+    rebuilt = [name for name in rebuilt if name != "regeneration.md"]  # of the whole folder: its own test below
+    # ablation: `naf-bench ablate`; regeneration: every step's records, not only the tables'
+    committed = sorted(p.name for p in (results / "tables").iterdir() if p.name not in ("ablation.md", "regeneration.md"))
     assert "comparison.md" in rebuilt and committed == rebuilt, f"{folder}/tables differs in its files (run `naf-bench tables --rebuild-only`)"
     for name in rebuilt:
         assert (tmp_path / "tables" / name).read_text() == (results / "tables" / name).read_text(), f"{folder}/tables/{name} is stale"
+
+
+def test_the_committed_regeneration_wall_times_equal_what_the_records_and_logs_give():
+    from naf_bench.eval.regeneration import regeneration_markdown
+
+    path = RESULTS / "tables" / "regeneration.md"
+    if not path.is_file():
+        pytest.skip("no regeneration table committed yet")
+    assert path.read_text() == regeneration_markdown(RESULTS), "tables/regeneration.md is stale (run `naf-bench tables --rebuild-only`)"

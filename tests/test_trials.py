@@ -166,7 +166,8 @@ def test_tables_are_rebuilt_from_records_alone(tmp_path):
     assert "2/3 [0.21, 0.94]" in scene_md and "10/10" in scene_md and "not run" in scene_md
     assert "dropped 1" in scene_md and "backbone: synthetic (3)" in scene_md
     assert {p.name for p in paths} == {"scene.md", "scene.tex", "object.md", "object.tex", "functional.md", "functional.tex",
-                                       "summary.md", "comparison.md", "paired.md", "outcomes.png"}
+                                       "summary.md", "comparison.md", "paired.md", "findings.md", "outcomes.png",
+                                       "regeneration.md"}
     summary = (tmp_path / "tables" / "summary.md").read_text()
     # one row's paper count out of 10; outcome columns: slipped, dropped (1), missed, wrong_part, ...
     assert f"| scene | NAF | 2/3 [0.21, 0.94] | 2/3 | {row.paper['naf']}/10 | 0 | 1 | 0 |" in summary

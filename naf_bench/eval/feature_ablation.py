@@ -493,7 +493,10 @@ def figure(records: list[dict]) -> bytes:
 
 
 def write_feature_ablation(results: Path, records: list[dict]) -> list[Path]:
-    """``results/feature_ablation/table.md`` and ``figure.png`` from feature-ablation records; the paths written."""
+    """``results/feature_ablation/table.md`` and ``figure.png`` from feature-ablation records, then the regeneration's
+    wall time and the READMEs' blocks; the paths written (table and figure first)."""
+    from naf_bench.eval.readme_blocks import refresh_readmes
+    from naf_bench.eval.regeneration import write_regeneration
     from naf_bench.io import atomic_write_bytes
 
     folder = Path(results) / FOLDER
@@ -501,4 +504,4 @@ def write_feature_ablation(results: Path, records: list[dict]) -> list[Path]:
     table, png = folder / "table.md", folder / "figure.png"
     atomic_write_bytes(table, markdown(records).encode())
     atomic_write_bytes(png, figure(records))
-    return [table, png]
+    return [table, png] + write_regeneration(results) + refresh_readmes(results)

@@ -29,6 +29,7 @@ BLOCK_SOURCES = {
     "paired": ("tables/paired.md", None),
     "ablation": ("tables/ablation.md", None),
     "sweeps": ("tables/sweeps.md", None),
+    "regeneration": ("tables/regeneration.md", None),
     "generalisation": ("generalisation/tables/summary.md", None),
     "generalisation-paired": ("generalisation/tables/paired.md", None),
     "findings": ("tables/findings.md", BULLETS),

@@ -20,6 +20,7 @@ from naf_bench.eval.experiments import TABLES, Experiments
 from naf_bench.eval.findings import findings_markdown
 from naf_bench.eval.paired import paired_markdown
 from naf_bench.eval.readme_blocks import refresh_readmes
+from naf_bench.eval.regeneration import write_regeneration
 from naf_bench.eval.records import load_records
 from naf_bench.io import atomic_write_bytes
 
@@ -207,10 +208,11 @@ def outcomes_figure(experiments: Experiments, records: list[dict]) -> bytes:
     return figure_png_bytes(fig)
 
 
-def write_tables(experiments: Experiments, results: Path) -> list[Path]:
+def write_tables(experiments: Experiments, results: Path, regeneration: bool = True) -> list[Path]:
     """Rebuild every table under ``results/tables`` (per table, summary, comparison, paired, the findings, and the sweeps' wall times from
     ``results/sweeps`` where there are any) and the outcomes figure from ``results/records``; the paths written
-    (with the READMEs whose generated blocks changed)."""
+    (with the READMEs whose generated blocks changed). ``regeneration`` also writes the whole regeneration's wall
+    time (:mod:`naf_bench.eval.regeneration`): off for a folder inside another (the held-out seeds' own)."""
     records = load_records(results)
     groups = group_records(records)
     out = Path(results) / "tables"
@@ -236,6 +238,8 @@ def write_tables(experiments: Experiments, results: Path) -> list[Path]:
     path = figures / "outcomes.png"
     atomic_write_bytes(path, outcomes_figure(experiments, records))
     written.append(path)
+    if regeneration:
+        written += write_regeneration(results)
     return written + refresh_readmes(results)
 
 
@@ -423,4 +427,4 @@ def write_ablation(results: Path, records: list[dict]) -> list[Path]:
     figures = Path(results) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(figures / "ablation.png", figure_png_bytes(fig))
-    return [tables / "ablation.md", figures / "ablation.png"] + refresh_readmes(results)
+    return [tables / "ablation.md", figures / "ablation.png"] + write_regeneration(results) + refresh_readmes(results)
