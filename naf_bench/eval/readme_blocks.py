@@ -35,6 +35,7 @@ BLOCK_SOURCES = {
     "findings": ("tables/findings.md", BULLETS),
     "generalisation-findings": ("generalisation/tables/findings.md", BULLETS),
     "feature-ablation": ("feature_ablation/table.md", None),
+    "robustness": ("figures/robustness/summary.md", None),
 }
 """Block name -> (file under the results folder, what to copy: the first Markdown table, its rows filtered to those
 starting with the given text (None: all rows), or, for :data:`BULLETS`, the file's first bullet list). The
