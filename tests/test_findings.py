@@ -102,3 +102,16 @@ def test_where_the_hands_end_is_the_median_query_distance_per_table(experiments)
     recs = [dict(r, query_to_target_part_m=d) for r, d in zip(_records(row.name, "naf", 0, 3), (0.02, 0.40, 0.50))]
     text = _finding(findings(experiments, {(row.name, "naf"): recs}), "**Where the hands end**")
     assert f"NAF {row.table} 40.0" in text
+
+
+def test_the_feature_match_is_the_median_feature_term_per_table(experiments):
+    row = experiments.rows[0]
+    recs = [dict(r, optimisation={"terms": {"feature": e}, "feature_scale": 0.07}) for r, e in zip(_records(row.name, "dff", 0, 3), (0.1, 0.3, 0.9))]
+    text = _finding(findings(experiments, {(row.name, "dff"): recs}), "**How well the demo's features are matched**")
+    assert f"DFF {row.table} 0.30" in text
+
+
+def test_a_raw_feature_term_is_not_reported_as_normalised(experiments):
+    row = experiments.rows[0]
+    recs = [dict(r, optimisation={"terms": {"feature": 0.04}, "feature_scale": 1.0}) for r in _records(row.name, "dff", 0, 3)]
+    assert not any(i.startswith("**How well") for i in findings(experiments, {(row.name, "dff"): recs}))

@@ -161,6 +161,36 @@ def _where_hands_end(experiments: Experiments, groups, methods) -> str | None:
             "per table): " + "; ".join(parts) + ".")
 
 
+def _normalised(record: dict) -> bool:
+    """Whether the record's feature term is in its field's own scale (``normalise_feature_term``: its
+    ``feature_scale`` is what it was divided by; 1 when the term was left raw, as before issue 13)."""
+    opt = record.get("optimisation", {})
+    return "feature" in opt.get("terms", {}) and opt.get("feature_scale", 1.0) != 1.0
+
+
+def _feature_match(experiments: Experiments, groups, methods) -> str | None:
+    """Median feature term of the executed grasp per method and table, in the field's own scale (0: the demo's
+    features exactly; about 1: as far apart as two unrelated points of the test scene's field)."""
+    from statistics import median
+
+    tables = {row.name: row.table for row in experiments.rows}
+    parts = []
+    for m in methods:
+        by_table: dict[str, list[float]] = {}
+        for (row, method), recs in groups.items():
+            if method == m and row in tables:
+                by_table.setdefault(tables[row], []).extend(
+                    float(r["optimisation"]["terms"]["feature"]) for r in recs if _normalised(r))
+        cells = [f"{t} {median(v):.2f}" for t in dict.fromkeys(tables.values()) if (v := by_table.get(t))]
+        if cells:
+            parts.append(f"{LABEL[m]} " + ", ".join(cells))
+    if not parts:
+        return None
+    return ("**How well the demo's features are matched** (median feature term of the executed grasp, in the test "
+            "field's own scale: 0 = the demo's features exactly, about 1 = as far apart as two unrelated points): "
+            + "; ".join(parts) + ".")
+
+
 def _controls(experiments: Experiments, groups) -> str | None:
     parts = []
     for control in CONTROLS:
@@ -187,7 +217,8 @@ def findings(experiments: Experiments, groups: dict[tuple[str, str], list[dict]]
     if any(per_method):
         lines.append("**Each method against its ceiling and the paper**:\n" + "\n".join(f"  - {p}" for p in per_method if p))
     lines += [_order(experiments, groups), _paired(experiments, groups), _failures(experiments, groups, methods),
-              _where_hands_end(experiments, groups, ["oracle", *methods]), _controls(experiments, groups)]
+              _where_hands_end(experiments, groups, ["oracle", *methods]), _feature_match(experiments, groups, methods),
+              _controls(experiments, groups)]
     return [line for line in lines if line]
 
 
