@@ -26,6 +26,17 @@ def ensure_writable_dir(path: str | os.PathLike) -> Path:
     return out
 
 
+def stamped_path(folder: Path, prefix: str, started, suffix: str = ".json") -> Path:
+    """``folder/<prefix>_<UTC time of started>.json``, numbered ``_2``, ``_3``... if that file exists (two runs
+    started in the same second): the name of one run's log."""
+    stamp = started.strftime("%Y-%m-%dT%H-%M-%SZ")
+    path, n = Path(folder) / f"{prefix}_{stamp}{suffix}", 1
+    while path.exists():
+        n += 1
+        path = Path(folder) / f"{prefix}_{stamp}_{n}{suffix}"
+    return path
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename."""
     path = Path(path)

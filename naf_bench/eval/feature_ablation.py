@@ -246,14 +246,9 @@ def write_wall_time(folder: Path, started: datetime, wall_s: float, status: str,
     """``folder/run_<UTC start>.json``: how long one ``ablate-features`` process took for the trials it ran (wall s,
     measured by itself), what it ran, and the versions; the path written."""
     from naf_bench.eval.records import software_versions
-    from naf_bench.io import atomic_write_json, ensure_writable_dir
+    from naf_bench.io import atomic_write_json, ensure_writable_dir, stamped_path
 
-    folder = ensure_writable_dir(Path(folder))
-    stamp = started.strftime("%Y-%m-%dT%H-%M-%SZ")
-    path, n = folder / f"run_{stamp}.json", 1
-    while path.exists():  # two processes started in the same second
-        n += 1
-        path = folder / f"run_{stamp}_{n}.json"
+    path = stamped_path(ensure_writable_dir(Path(folder)), "run", started)
     atomic_write_json(path, {"status": status, "started_utc": started.isoformat(timespec="seconds"),
                              "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                              "wall_s": round(wall_s, 3), "trials_planned": trials, **what,

@@ -139,22 +139,33 @@ def _failures(experiments: Experiments, groups, methods) -> str | None:
     return ("**How they fail** (most common outcomes): " + "; ".join(parts) + ".") if parts else None
 
 
-def _where_hands_end(experiments: Experiments, groups, methods) -> str | None:
-    """Median distance from the optimised hand's query points to the target part, per method and table: a hand
-    that ends far from the target never had a chance in the lift test, whatever the controller does."""
+def _median_per_table(experiments: Experiments, groups, methods, value) -> list[tuple[str, list[tuple[str, float]]]]:
+    """Per method (those with values): (label, [(table, median of ``value(record)`` over its records)]), where
+    ``value`` gives a number or None (the record has none)."""
     from statistics import median
 
     tables = {row.name: row.table for row in experiments.rows}
-    parts = []
+    out = []
     for m in methods:
         by_table: dict[str, list[float]] = {}
         for (row, method), recs in groups.items():
             if method == m and row in tables:
-                by_table.setdefault(tables[row], []).extend(
-                    float(r["query_to_target_part_m"]) for r in recs if r.get("query_to_target_part_m") is not None)
-        cells = [f"{t} {100 * median(v):.1f}" for t in dict.fromkeys(tables.values()) if (v := by_table.get(t))]
+                by_table.setdefault(tables[row], []).extend(v for r in recs if (v := value(r)) is not None)
+        cells = [(t, median(v)) for t in dict.fromkeys(tables.values()) if (v := by_table.get(t))]
         if cells:
-            parts.append(f"{LABEL[m]} " + ", ".join(cells))
+            out.append((LABEL[m], cells))
+    return out
+
+
+def _where_hands_end(experiments: Experiments, groups, methods) -> str | None:
+    """Median distance from the optimised hand's query points to the target part, per method and table: a hand
+    that ends far from the target never had a chance in the lift test, whatever the controller does."""
+    def distance(r):
+        d = r.get("query_to_target_part_m")
+        return None if d is None else float(d)
+
+    parts = [f"{label} " + ", ".join(f"{t} {100 * v:.1f}" for t, v in cells)
+             for label, cells in _median_per_table(experiments, groups, methods, distance)]
     if not parts:
         return None
     return ("**Where the hands end** (median distance in cm from the optimised hand's query points to the target part, "
@@ -171,19 +182,11 @@ def _normalised(record: dict) -> bool:
 def _feature_match(experiments: Experiments, groups, methods) -> str | None:
     """Median feature term of the executed grasp per method and table, in the field's own scale (0: the demo's
     features exactly; about 1: as far apart as two unrelated points of the test scene's field)."""
-    from statistics import median
+    def feature(r):
+        return float(r["optimisation"]["terms"]["feature"]) if _normalised(r) else None
 
-    tables = {row.name: row.table for row in experiments.rows}
-    parts = []
-    for m in methods:
-        by_table: dict[str, list[float]] = {}
-        for (row, method), recs in groups.items():
-            if method == m and row in tables:
-                by_table.setdefault(tables[row], []).extend(
-                    float(r["optimisation"]["terms"]["feature"]) for r in recs if _normalised(r))
-        cells = [f"{t} {median(v):.2f}" for t in dict.fromkeys(tables.values()) if (v := by_table.get(t))]
-        if cells:
-            parts.append(f"{LABEL[m]} " + ", ".join(cells))
+    parts = [f"{label} " + ", ".join(f"{t} {v:.2f}" for t, v in cells)
+             for label, cells in _median_per_table(experiments, groups, methods, feature)]
     if not parts:
         return None
     return ("**How well the demo's features are matched** (median feature term of the executed grasp, in the test "

@@ -663,14 +663,9 @@ def write_sweep_log(folder: Path, result: SweepResult, groups: list[SweepGroup],
     ``versions`` (default: this process's :func:`naf_bench.eval.records.software_versions`); the path written.
     :func:`naf_bench.eval.tables.sweeps_markdown` makes a table of these files."""
     from naf_bench.eval.records import config_hash, software_versions
-    from naf_bench.io import atomic_write_json, ensure_writable_dir
+    from naf_bench.io import atomic_write_json, ensure_writable_dir, stamped_path
 
-    folder = ensure_writable_dir(Path(folder))
-    stamp = started_utc.strftime("%Y-%m-%dT%H-%M-%SZ")
-    path, n = folder / f"sweep_{stamp}.json", 1
-    while path.exists():  # two sweeps started in the same second
-        n += 1
-        path = folder / f"sweep_{stamp}_{n}.json"
+    path = stamped_path(ensure_writable_dir(Path(folder)), "sweep", started_utc)
     atomic_write_json(path, {
         "sweep_version": SWEEP_LOG_VERSION, "status": status,
         "started_utc": started_utc.isoformat(timespec="seconds"),
