@@ -23,7 +23,8 @@ PICKED = [  # a few committed records: two rows, every method on one, an oracle 
     "functional__nail_hammer-to-thor_hammer/sparsedff/seed_000.json",
     "functional__nail_hammer-to-thor_hammer/oracle/seed_000.json",
 ]
-ABLATION = REPO / "results" / "ablation" / "records" / "ablation__3-scenes-with-demo" / "naf" / "seed_001.json"
+ABLATION_RECORDS = REPO / "results" / "ablation" / "records"
+ABLATION = min(ABLATION_RECORDS.rglob("seed_*.json"))  # a committed ablation record: the first, whatever cells are recorded
 CHROMIUM = Path("/usr/bin/chromium")
 
 
@@ -33,7 +34,7 @@ def _copy_records(dest: Path) -> Path:
         target = records / rel
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(COMMITTED / rel, target)
-    target = records / "ablation__3-scenes-with-demo" / "naf" / "seed_001.json"  # a record without a lift test
+    target = records / ABLATION.relative_to(ABLATION_RECORDS)  # a record without a lift test
     target.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(ABLATION, target)
     (records / PICKED[0]).with_suffix(".mcap").write_bytes(b"\x89MCAP0\r\n stand-in")  # a recording beside one record
