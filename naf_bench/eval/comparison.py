@@ -14,6 +14,9 @@ from itertools import groupby, pairwise
 from naf_bench.eval.experiments import Experiments, Row
 from naf_bench.eval.metrics import format_rate, wilson_interval
 
+PRODUCED_BY = "Produced by `naf-bench tables` from the per-trial records in the `records/` folder beside this `tables/` folder"
+"""The footer of every table: relative, so it is right for the tables' results folder and for the held-out seeds' own."""
+
 PAPER_ORDER = ("naf", "sparsedff", "dff")
 """The methods in the paper's order, best first."""
 LABEL = {"naf": "NAF", "sparsedff": "SparseDFF", "dff": "DFF", "oracle": "oracle"}
@@ -131,5 +134,5 @@ def comparison_markdown(experiments: Experiments, groups: dict[tuple[str, str], 
         lines.append("| " + " | ".join(_totals_cells(ran)) + " |")
     else:
         lines += ["", "No records yet."]
-    lines += ["", "Produced by `naf-bench tables` from the per-trial records in `results/records/`."]
+    lines += ["", PRODUCED_BY + "."]
     return "\n".join(lines) + "\n"

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections import Counter
 
-from naf_bench.eval.comparison import HOLDS, NOT_RUN, PAPER_ORDER, REVERSED, count, order_verdict, rate_cell
+from naf_bench.eval.comparison import HOLDS, NOT_RUN, PAPER_ORDER, PRODUCED_BY, REVERSED, count, order_verdict, rate_cell
 from naf_bench.eval.experiments import Experiments
 from naf_bench.eval.paired import ALPHA, mcnemar_exact, paired_outcomes
 
@@ -231,5 +231,5 @@ def findings_markdown(experiments: Experiments, groups: dict[tuple[str, str], li
     lines = ["# What the tables say", "",
              "Sentences computed from the per-trial records (`naf_bench/eval/findings.py`); every number is the records'.", ""]
     lines += [f"- {item}" for item in items] if items else ["- No records yet."]
-    lines += ["", "Produced by `naf-bench tables` from the per-trial records in `results/records/`."]
+    lines += ["", PRODUCED_BY + "."]
     return "\n".join(lines) + "\n"

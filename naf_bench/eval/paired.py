@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from naf_bench.eval.comparison import LABEL as METHOD_LABEL
-from naf_bench.eval.comparison import row_text
+from naf_bench.eval.comparison import PRODUCED_BY, row_text
 from naf_bench.eval.experiments import Experiments
 
 PAIRS = (("naf", "sparsedff"), ("naf", "dff"), ("naf", "dff_sharp"), ("naf", "naf_idw_residual"))
@@ -98,5 +98,5 @@ def paired_markdown(experiments: Experiments, groups: dict[tuple[str, str], list
             rows += 1
     if not rows:
         lines += ["", "No paired records yet."]
-    lines += ["", "Produced by `naf-bench tables` from the per-trial records in `results/records/`."]
+    lines += ["", PRODUCED_BY + "."]
     return "\n".join(lines) + "\n"

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from naf_bench.eval.comparison import comparison_markdown, count, rate_cell
+from naf_bench.eval.comparison import PRODUCED_BY, comparison_markdown, count, rate_cell
 from naf_bench.eval.experiments import TABLES, Experiments
 from naf_bench.eval.findings import findings_markdown
 from naf_bench.eval.paired import paired_markdown
@@ -111,7 +111,7 @@ def markdown_table(experiments: Experiments, table: str, groups, records: list[d
             parts = [f"{o} {c}" for (mm, o), c in sorted(outcomes.items()) if mm == m]
             if parts:
                 lines.append(f"- {METHOD_LABEL[m]}: " + ", ".join(parts))
-    lines += ["", "Produced by `naf-bench tables` from the per-trial records in `results/records/`:", ""]
+    lines += ["", PRODUCED_BY + ":", ""]
     lines += [f"- {p}" for p in provenance(mine)] if mine else ["- no records yet"]
     return "\n".join(lines) + "\n"
 
@@ -168,7 +168,7 @@ def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
             outcomes = Counter(r["outcome"] for r in recs)
             lines.append(f"| {table} | {labels[m]} | {cell} | {lifted}/{n} | {paper} | "
                          + " | ".join(str(outcomes.get(o, 0)) for o in failures) + " |")
-    lines += ["", "Produced by `naf-bench tables` from the per-trial records in `results/records/`:", ""]
+    lines += ["", PRODUCED_BY + ":", ""]
     lines += [f"- {p}" for p in provenance(mine)] if mine else ["- no records yet"]
     return "\n".join(lines) + "\n"
 
