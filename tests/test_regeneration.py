@@ -36,7 +36,7 @@ def test_tables_and_controls_are_told_apart_by_method(tmp_path):
     _log(tmp_path / "sweeps", "sweep_2.json", ["dff_sharp"], 21.0, 1, processes=1)
     tables, controls = step_times(tmp_path, _step("tables")), step_times(tmp_path, _step("controls"))
     assert (tables["trials"], tables["trial_s"], tables["wall_s"], tables["logged_trials"]) == (2, 40.0, 25.0, 2)
-    assert (controls["trials"], controls["trial_s"], controls["wall_s"], controls["processes"]) == (1, 20.0, 21.0, [1])
+    assert (controls["trials"], controls["trial_s"], controls["wall_s"], controls["processes"]) == (1, 20.0, 21.0, 1)
     assert step_times(tmp_path, _step("generalisation")) is None
 
 
@@ -63,3 +63,24 @@ def test_nothing_is_written_without_records(tmp_path):
     _record(tmp_path, "scene__a", "naf", 0, 10.0)
     (path,) = write_regeneration(tmp_path)
     assert path == tmp_path / "tables" / "regeneration.md" and "| tables |" in path.read_text()
+
+
+def _timed_log(folder, name, start, end, **extra):
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / name).write_text(json.dumps({"methods": ["naf"], "started_utc": f"2026-12-24T{start}+00:00",
+                                           "finished_utc": f"2026-12-24T{end}+00:00", **extra}))
+
+
+def test_runs_side_by_side_count_their_wall_time_once(tmp_path):
+    fa = tmp_path / "feature_ablation"
+    _record(fa, "virtual__x", "naf", 0, 10.0, feature_ablation={"lift": False})
+    _timed_log(fa / "sweeps", "run_1.json", "06:00:00", "08:00:00", wall_s=7200.0, status="interrupted",
+               trials_planned=100)
+    _timed_log(fa / "sweeps", "run_2.json", "06:00:00", "07:00:00", wall_s=3600.0, status="complete",
+               trials_planned=30)
+    _timed_log(fa / "sweeps", "run_3.json", "09:00:00", "09:30:00", wall_s=1800.0, status="complete",
+               trials_planned=12)
+    t = step_times(tmp_path, _step("feature ablation"))
+    assert t["wall_s"] == 2.5 * 3600 and t["processes"] == 2
+    assert (t["logged_trials"], t["logged_unknown"]) == (42, 1)  # the interrupted run's plan is not what it ran
+    assert "| 2.50 h | 3 | 42, and 1 run that logged no count | 2 |" in regeneration_markdown(tmp_path)

@@ -2,10 +2,12 @@
 
 Two measures, both written by the code as it ran, never by hand:
 
-- *measured wall*: the sum of the wall times that each sweep or run logged when it ended
-  (``sweeps/``, ``generalisation/sweeps/``, ``ablation/sweeps/``, ``feature_ablation/sweeps/``). A run stopped
-  without ending (a session killed) logs nothing, so this can fall short; *trials in logged runs* says how much of
-  the step it covers.
+- *measured wall*: the time during which at least one of the step's runs was running, from the start and end
+  times that each sweep or run logged when it ended (``sweeps/``, ``generalisation/sweeps/``, ``ablation/sweeps/``,
+  ``feature_ablation/sweeps/``). Runs side by side (the feature ablation's two processes) are counted once, as a
+  clock on the wall would. A run stopped without ending (a session killed) logs nothing, so this can fall short;
+  *trials in logged runs* says how much of the step it covers, where the logs say (a feature-ablation run logs the
+  trials it planned, which it ran only if it ended complete).
 - *trials' own time*: the sum over the step's records of each trial's own stage timings (``timings_s``, seconds of
   wall time in the process that ran it), which every record keeps. With P processes side by side the step's wall
   time is about this divided by P. A lift-tested cell of the feature ablation shares its seed's optimisation with
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from datetime import datetime
 from pathlib import Path
 
 from naf_bench.eval.records import load_records
@@ -80,42 +83,102 @@ def _hours(seconds: float) -> str:
     return f"{seconds / 3600:.2f} h"
 
 
+def _span(log: dict) -> tuple[float, float] | None:
+    """The run's (start, end), POSIX seconds, from its logged UTC times; None where it logged no times."""
+    try:
+        return (datetime.fromisoformat(log["started_utc"]).timestamp(),
+                datetime.fromisoformat(log["finished_utc"]).timestamp())
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _wall_seconds(logs: list[dict]) -> float:
+    """Seconds during which at least one run was running (overlaps counted once); a log without times adds its
+    ``wall_s``."""
+    spans = sorted(span for span in map(_span, logs) if span is not None)
+    total = sum(float(log.get("wall_s", 0.0)) for log in logs if _span(log) is None)
+    end = float("-inf")
+    for start, finish in spans:
+        if finish > end:
+            total += finish - max(start, end)
+            end = finish
+    return total
+
+
+def _most_processes(logs: list[dict]) -> int:
+    """The most worker processes that the step's runs had going at once (a run with no count is one process; a
+    run that logged no times is taken on its own)."""
+    events, most = [], 0
+    for log in logs:
+        n, span = int(log.get("processes", 1)), _span(log)
+        if span is None:
+            most = max(most, n)
+        else:
+            events += [(span[0], n), (span[1], -n)]
+    running = 0
+    for _, change in sorted(events):  # at the same instant an end (negative) sorts before a start
+        running += change
+        most = max(most, running)
+    return most
+
+
+def _trials_run(log: dict) -> int | None:
+    """The trials the run ran, where its log says: ``trials_run``, or the trials it planned if it ended complete."""
+    if "trials_run" in log:
+        return int(log["trials_run"])
+    if log.get("status") == "complete" and "trials_planned" in log:
+        return int(log["trials_planned"])
+    return None
+
+
 def step_times(results: Path, step: Step) -> dict | None:
-    """The step's records and logs: trials, trials' own seconds, logged wall seconds and the trials those logs ran;
-    None where the step has no records."""
+    """The step's records and logs: trials, trials' own seconds, measured wall seconds, the trials the logs say
+    they ran (``logged_unknown``: runs whose logs do not say) and the most processes at once; None where the step
+    has no records."""
     records = [r for r in load_records(Path(results) / step.records) if _belongs(step, [r.get("method")])]
     if not records:
         return None
     logs = [s for s in _logs(Path(results) / step.logs) if _belongs(step, s.get("methods", []))]
-    logged_trials = sum(int(s.get("trials_run", s.get("trials_planned", 0))) for s in logs)
-    processes = sorted({int(s.get("processes", 1)) for s in logs})
+    counts = [_trials_run(s) for s in logs]
     return {"trials": len(records), "trial_s": sum(_trial_seconds(r) for r in records),
-            "wall_s": sum(float(s.get("wall_s", 0.0)) for s in logs), "runs": len(logs),
-            "logged_trials": logged_trials, "processes": processes}
+            "wall_s": _wall_seconds(logs), "runs": len(logs),
+            "logged_trials": sum(c for c in counts if c is not None),
+            "logged_unknown": sum(c is None for c in counts), "processes": _most_processes(logs)}
+
+
+def _logged(trials: int, unknown: int) -> str:
+    if not unknown:
+        return str(trials)
+    runs = f"{unknown} run{'s' if unknown > 1 else ''} that logged no count"
+    return f"{trials}, and {runs}" if trials else runs
 
 
 def regeneration_markdown(results: Path) -> str:
     """``tables/regeneration.md``: one line a step that has records, and the totals."""
     lines = ["# The regeneration's wall time, step by step", "",
-             "*measured wall*: the sum of the wall times the step's runs logged when they ended (a run stopped without "
-             "ending logs nothing: *trials in logged runs* says how much they cover); *trials' own time*: the sum of the "
+             "*measured wall*: the time during which at least one of the step's runs was running, from the start and "
+             "end times the runs logged when they ended (runs side by side counted once; a run stopped without ending "
+             "logs nothing: *trials in logged runs* says how much they cover); *processes*: the most the step had "
+             "going at once; *trials' own time*: the sum of the "
              "step's trials' stage timings, as each record keeps them (about P times the wall time on P processes). "
-             "`naf_bench/eval/regeneration.py` explains both.", "",
+             "`naf_bench/eval/regeneration.py` explains them.", "",
              "| step | command | trials recorded | trials' own time | measured wall | runs logged | trials in logged runs "
              "| processes |", "|---|---|---|---|---|---|---|---|"]
-    total = {"trials": 0, "trial_s": 0.0, "wall_s": 0.0, "logged_trials": 0, "runs": 0}
+    total = {"trials": 0, "trial_s": 0.0, "wall_s": 0.0, "logged_trials": 0, "logged_unknown": 0, "runs": 0}
     for step in STEPS:
         t = step_times(results, step)
         if t is None:
             continue
         for k in total:
             total[k] += t[k]
-        procs = ", ".join(str(p) for p in t["processes"]) or "-"
+        procs = str(t["processes"]) if t["runs"] else "-"
         lines.append(f"| {step.name} | `{step.command}` | {t['trials']} | {_hours(t['trial_s'])} | "
-                     f"{_hours(t['wall_s']) if t['runs'] else '-'} | {t['runs']} | {t['logged_trials']} | {procs} |")
+                     f"{_hours(t['wall_s']) if t['runs'] else '-'} | {t['runs']} | "
+                     f"{_logged(t['logged_trials'], t['logged_unknown'])} | {procs} |")
     if total["trials"]:
         lines.append(f"| all | | {total['trials']} | {_hours(total['trial_s'])} | "
-                     f"{_hours(total['wall_s']) if total['runs'] else '-'} | {total['runs']} | {total['logged_trials']} | |")
+                     f"{_hours(total['wall_s']) if total['runs'] else '-'} | {total['runs']} | "
+                     f"{_logged(total['logged_trials'], total['logged_unknown'])} | |")
     else:
         lines += ["", "No records yet."]
     lines += ["", "Produced by `naf-bench tables` from the records and the runs' logs."]
