@@ -99,3 +99,14 @@ def test_the_committed_regeneration_wall_times_equal_what_the_records_and_logs_g
     if not path.is_file():
         pytest.skip("no regeneration table committed yet")
     assert path.read_text() == regeneration_markdown(RESULTS), "tables/regeneration.md is stale (run `naf-bench tables --rebuild-only`)"
+
+
+def test_the_feature_ablation_blocks_copy_every_row_table_and_the_generated_reading(tmp_path):
+    (tmp_path / "feature_ablation").mkdir()
+    (tmp_path / "feature_ablation" / "table.md").write_text(
+        "# title\n\nintro\n\n## scene/a\n\n| flaw | x |\n|---|---|\n| drift | 1 |\n\n## object/b\n\n| flaw | x |\n|---|---|\n"
+        "| drift | 2 |\n\n## What it shows (generated from the numbers above)\n\nNAF degrades\nfastest.\n\nProduced by.\n")
+    blocks = readme_blocks(tmp_path)
+    assert blocks["feature-ablation"] == ("**scene/a**\n\n| flaw | x |\n|---|---|\n| drift | 1 |\n\n"
+                                          "**object/b**\n\n| flaw | x |\n|---|---|\n| drift | 2 |")
+    assert blocks["feature-ablation-reading"] == "NAF degrades\nfastest."

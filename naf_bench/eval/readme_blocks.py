@@ -22,6 +22,14 @@ from naf_bench.io import atomic_write_bytes
 BULLETS = "- "
 """A block source's marker for "copy the first bullet list" (the findings, :mod:`naf_bench.eval.findings`)."""
 
+EVERY_TABLE = "every table"
+"""A block source's marker for "copy every Markdown table, each under its ``## `` heading as a bold line" (the
+feature ablation's one table a scene row)."""
+
+GENERATED_READING = "## What it shows"
+"""A block source's marker for "copy the paragraph under the heading that starts so" (the feature ablation's
+reading, computed from its numbers)."""
+
 BLOCK_SOURCES = {
     "summary": ("tables/summary.md", None),
     "summary-all": ("tables/summary.md", "| all |"),
@@ -34,11 +42,13 @@ BLOCK_SOURCES = {
     "generalisation-paired": ("generalisation/tables/paired.md", None),
     "findings": ("tables/findings.md", BULLETS),
     "generalisation-findings": ("generalisation/tables/findings.md", BULLETS),
-    "feature-ablation": ("feature_ablation/table.md", None),
+    "feature-ablation": ("feature_ablation/table.md", EVERY_TABLE),
+    "feature-ablation-reading": ("feature_ablation/table.md", GENERATED_READING),
     "robustness": ("figures/robustness/summary.md", None),
 }
 """Block name -> (file under the results folder, what to copy: the first Markdown table, its rows filtered to those
-starting with the given text (None: all rows), or, for :data:`BULLETS`, the file's first bullet list). The
+starting with the given text (None: all rows); for :data:`BULLETS`, the file's first bullet list; for
+:data:`EVERY_TABLE`, all its tables under their headings; for :data:`GENERATED_READING`, that section's paragraph). The
 generalisation blocks come from the held-out seeds' own results folder (``tables --generalisation``)."""
 
 
@@ -73,6 +83,34 @@ def _bullet_list(text: str) -> str:
     return "\n".join(items)
 
 
+def _every_table(text: str) -> str:
+    """Every Markdown table of ``text``, each after its ``## `` heading as a bold line, separated by blank lines."""
+    parts, heading, lines = [], None, text.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith("## "):
+            heading = line[3:].strip()
+        elif line.startswith("|") and (i == 0 or not lines[i - 1].startswith("|")):
+            table = _markdown_table("\n".join(lines[i:]), None)
+            parts.append((f"**{heading}**\n\n" if heading else "") + table)
+    return "\n\n".join(parts)
+
+
+def _section_paragraph(text: str, heading: str) -> str:
+    """The first paragraph after the line that starts with ``heading``; "" if there is none."""
+    lines = text.splitlines()
+    start = next((i for i, line in enumerate(lines) if line.startswith(heading)), None)
+    if start is None:
+        return ""
+    body = []
+    for line in lines[start + 1:]:
+        if not line.strip():
+            if body:
+                break
+            continue
+        body.append(line)
+    return "\n".join(body)
+
+
 def readme_blocks(results: Path) -> dict[str, str]:
     """Every block whose source table exists under ``results``, by block name."""
     blocks = {}
@@ -80,7 +118,14 @@ def readme_blocks(results: Path) -> dict[str, str]:
         path = Path(results) / file
         if path.is_file():
             text = path.read_text()
-            blocks[name] = _bullet_list(text) if prefix == BULLETS else _markdown_table(text, prefix)
+            if prefix == BULLETS:
+                blocks[name] = _bullet_list(text)
+            elif prefix == EVERY_TABLE:
+                blocks[name] = _every_table(text)
+            elif prefix == GENERATED_READING:
+                blocks[name] = _section_paragraph(text, prefix)
+            else:
+                blocks[name] = _markdown_table(text, prefix)
     return blocks
 
 
