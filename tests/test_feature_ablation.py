@@ -284,3 +284,16 @@ def test_a_paired_trial_gives_the_lift_record_run_trial_gives(tiny_config):
     assert lifted.row == "lift/" + ROW.name and virtual.row == ROW.name and virtual.lift is None
     assert stable(lifted, "x") == stable(run_trial(ctx, 0), "x")
     assert stable(virtual, "x") == stable(fa.virtual_trial(ctx, 0), "x")
+
+
+def test_the_paragraph_says_when_a_change_is_within_the_seeds_spread_or_not_steady():
+    recs = []
+    for seed, jitter in ((0, -0.02), (1, 0.02)):  # NAF: +0.5 cm on seeds 4 cm apart; DFF: worst at x1
+        recs += [_record("naf", "drift", 0.0, 0.03 + jitter, seed), _record("naf", "drift", 2.0, 0.035 + jitter, seed),
+                 _record("dff", "view_noise", 0.0, 0.03, seed), _record("dff", "view_noise", 2.0, 0.05 + jitter / 20, seed),
+                 _record("dff", None, 1.0, 0.09 + jitter / 20, seed), _record("naf", None, 1.0, 0.03, seed)]
+    rows, flaws, methods, summary = fa.summarise(recs)
+    text = fa.findings(summary, rows, flaws, methods)
+    assert "Under `drift` no method degrades by more than its seeds' standard error" in text
+    assert "Under `view_noise`, DFF degrades fastest" in text
+    assert "DFF's distance is largest at x1, not at x2: it does not grow steadily with the flaw." in text

@@ -357,6 +357,17 @@ def degradation(summary: dict, rows: list[str], flaw: str, method: str) -> tuple
     return float(np.mean(deltas)), float(np.sqrt(np.sum(variances)) / len(variances)), top
 
 
+def peak_level(summary: dict, rows: list[str], flaw: str, method: str) -> float | None:
+    """The level at which ``method``'s seed-mean distance, averaged over the rows that have it, is largest."""
+    means = defaultdict(list)
+    for row in rows:
+        for lv in _levels(summary, row, flaw):
+            s = summary.get((row, flaw, lv, method))
+            if s is not None and s.distances_m:
+                means[lv].append(float(np.mean(s.distances_m)))
+    return max(means, key=lambda lv: np.mean(means[lv])) if means else None
+
+
 def findings(summary: dict, rows: list[str], flaws: list[str], methods: list[str]) -> str:
     """A paragraph, computed from the numbers, saying which method degrades fastest under which flaw."""
     from naf_bench.eval.tables import METHOD_LABEL
@@ -378,8 +389,9 @@ def findings(summary: dict, rows: list[str], flaws: list[str], methods: list[str
         first = order[0]
         delta, se, top = found[first]
         others = ", ".join(f"{label(m)} {found[m][0]:+.1f}{se_text(found[m][1])}" for m in order[1:])
-        if delta <= 0:
-            text = (f"Under `{flaw}` no method degrades from none to x{top:g} its default (largest change "
+        if delta <= 0 or (np.isfinite(se) and delta <= se):
+            why = "degrades" if delta <= 0 else "degrades by more than its seeds' standard error"
+            text = (f"Under `{flaw}` no method {why} from none to x{top:g} its default (largest change "
                     f"{label(first)} {delta:+.1f}{se_text(se)} cm{'; ' + others if others else ''}).")
         else:
             text = (f"Under `{flaw}`, {label(first)} degrades fastest: its distance changes by {delta:+.1f}{se_text(se)} cm "
@@ -390,6 +402,10 @@ def findings(summary: dict, rows: list[str], flaws: list[str], methods: list[str
                 if not np.isfinite(gap_se) or delta - d2 <= gap_se:
                     text += f" That is not separable from {label(order[1])} at these seeds (gap {delta - d2:.1f} cm"
                     text += f", standard error {gap_se:.1f} cm)." if np.isfinite(gap_se) else ", one seed)."
+            peak = peak_level(summary, rows, flaw, first)
+            if peak is not None and peak != top:  # a spread of outcomes, not a steady decline
+                text += (f" {label(first)}'s distance is largest at x{peak:g}, not at x{top:g}: it does not grow "
+                         f"steadily with the flaw.")
         sentences.append(text)
     for m in methods:
         if worst_by_method.get(m):
