@@ -297,3 +297,23 @@ def test_the_paragraph_says_when_a_change_is_within_the_seeds_spread_or_not_stea
     assert "Under `drift` no method degrades by more than its seeds' standard error" in text
     assert "Under `view_noise`, DFF degrades fastest" in text
     assert "DFF's distance is largest at x1, not at x2: it does not grow steadily with the flaw." in text
+
+
+def test_the_seed_bullets_say_what_moves_where_seeds_split_and_which_flaw_changes_nothing():
+    recs = []
+    for seed, far in ((0, 0.50), (1, 0.05), (2, 0.60)):
+        recs += [_record("naf", None, 1.0, far, seed), _record("naf", "drift", 0.0, 0.04, seed),
+                 _record("naf", "drift", 2.0, far, seed), _record("dff", None, 1.0, 0.03, seed),
+                 _record("dff", "drift", 0.0, 0.03, seed), _record("dff", "drift", 2.0, 0.03, seed),
+                 _record("naf", "view_noise", 0.0, far, seed), _record("dff", "view_noise", 0.0, 0.03, seed),
+                 _record("dff", "drift", 2.0, 0.03, seed, lift=True, success=seed == 1)]
+    rows, flaws, methods, summary = fa.summarise(recs)
+    facts = fa.seed_facts(summary, rows, flaws, methods)
+    assert facts[0] == ("On `r`, a flaw's levels move the mean distance by more than 1 cm for NAF under `drift` "
+                        "(34.3 cm) (largest minus smallest mean over the levels).")
+    assert facts[1] == ("NAF's seeds split on `r`: in 3 of 4 settings they end more than 10 cm apart; with every flaw "
+                        "at its default, seeds 0, 1, 2 end 50.0, 5.0, 60.0 cm from the part. Its lowest mean there is "
+                        "`drift` at x0 (4.0 cm, seeds 4.0-4.0 cm).")
+    assert "`view_noise` leaves every record of `r` the same at all 2 levels." in facts
+    assert facts[-1] == "The lift test succeeds in at most 1 of 3 trials in any cell."
+    assert "- NAF's seeds split" in fa.markdown(recs)

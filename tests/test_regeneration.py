@@ -52,9 +52,9 @@ def test_the_table_has_a_line_a_step_with_records_and_the_totals(tmp_path):
     _record(tmp_path / "ablation", "ablation__1", "naf", 0, 1800.0)
     _log(tmp_path / "ablation" / "sweeps", "sweep_1.json", ["naf"], 1800.0, 1)
     text = regeneration_markdown(tmp_path)
-    assert "| tables | `naf-bench tables --workers 2` | 1 | 1.00 h | - | 0 | 0 | - |" in text
-    assert "| pre-training ablation | `naf-bench ablate --workers 2` | 1 | 0.50 h | 0.50 h | 1 | 1 | 2 |" in text
-    assert "| all | | 2 | 1.50 h | 0.50 h | 1 | 1 | |" in text
+    assert "| tables | `naf-bench tables --workers 2` | 1 | 1.00 h | - | 0 | 0 | - | 1.00 h |" in text
+    assert "| pre-training ablation | `naf-bench ablate --workers 2` | 1 | 0.50 h | 0.50 h | 1 | 1 | 2 | 0.50 h |" in text
+    assert "| all | | 2 | 1.50 h | 0.50 h | 1 | 1 | | 1.50 h |" in text
     assert "generalisation" not in text.split("|---|")[-1]
 
 
@@ -83,4 +83,12 @@ def test_runs_side_by_side_count_their_wall_time_once(tmp_path):
     t = step_times(tmp_path, _step("feature ablation"))
     assert t["wall_s"] == 2.5 * 3600 and t["processes"] == 2
     assert (t["logged_trials"], t["logged_unknown"]) == (42, 1)  # the interrupted run's plan is not what it ran
-    assert "| 2.50 h | 3 | 42, and 1 run that logged no count | 2 |" in regeneration_markdown(tmp_path)
+    assert "| 2.50 h | 3 | 42, and 1 run that logged no count | 2 | 2.50 h |" in regeneration_markdown(tmp_path)
+
+
+def test_wall_at_least_is_the_trials_own_time_over_the_processes_where_the_logs_fall_short(tmp_path):
+    for seed in range(4):
+        _record(tmp_path, "scene__a", "naf", seed, 3600.0)  # 4 h of trials on 2 processes: at least 2 h
+    _log(tmp_path / "sweeps", "sweep_1.json", ["naf"], 1800.0, 1)  # only half an hour of it logged
+    t = step_times(tmp_path, _step("tables"))
+    assert (t["wall_s"], t["least_wall_s"]) == (1800.0, 7200.0)

@@ -289,6 +289,8 @@ class Summary:
     """The records of one (table row, flaw, level, method), lift-free distances (m) and lift outcomes."""
 
     distances_m: list[float] = dataclasses.field(default_factory=list)
+    seeds: list[int] = dataclasses.field(default_factory=list)
+    """The seed of each distance, in the same order."""
     lifts: list[bool] = dataclasses.field(default_factory=list)
     value: float | None = None
     """The flaw's setting (after clipping)."""
@@ -318,6 +320,7 @@ def summarise(records: list[dict]) -> tuple[list[str], list[str], list[str], dic
                 s.lifts.append(bool(r.get("success")))
             elif r.get("query_to_target_part_m") is not None:
                 s.distances_m.append(float(r["query_to_target_part_m"]))
+                s.seeds.append(int(r["seed"]))
     return rows, flaws, methods, dict(out)
 
 
@@ -421,6 +424,81 @@ def findings(summary: dict, rows: list[str], flaws: list[str], methods: list[str
     return scope + " ".join(sentences)
 
 
+MOVE_CM = 1.0
+"""A seed-mean distance that changes by more than this between a flaw's levels (cm) counts as moved by it."""
+
+SPLIT_CM = 10.0
+"""Seeds of one cell whose distances lie further apart than this (cm) have split: some found the part, some not."""
+
+
+def _cm(s: Summary) -> np.ndarray:
+    return 100 * np.asarray(s.distances_m)
+
+
+def seed_facts(summary: dict, rows: list[str], flaws: list[str], methods: list[str]) -> list[str]:
+    """Bullets, computed from the numbers, on what the means hide: which flaws move which method on each row, where a
+    method's seeds split, flaws that change nothing, and the lift test's best cell."""
+    from naf_bench.eval.tables import METHOD_LABEL
+
+    def label(m: str) -> str:
+        return METHOD_LABEL.get(m, m)
+
+    def cells(row: str, m: str):
+        for flaw in flaws:
+            for lv in _levels(summary, row, flaw):
+                c = summary.get((row, flaw, lv, m))
+                if c is not None and c.distances_m:
+                    yield flaw, lv, c
+
+    bullets = []
+    for row in rows:
+        moved = []
+        for m in methods:
+            spreads = []
+            for flaw in flaws:
+                means = [_cm(c).mean() for f, _, c in cells(row, m) if f == flaw]
+                if len(means) > 1 and max(means) - min(means) > MOVE_CM:
+                    spreads.append((max(means) - min(means), flaw))
+            if spreads:
+                moved.append(f"{label(m)} under " + ", ".join(f"`{f}` ({d:.1f} cm)" for d, f in sorted(spreads, reverse=True)))
+        if moved:
+            bullets.append(f"On `{row}`, a flaw's levels move the mean distance by more than {MOVE_CM:g} cm for "
+                           + "; ".join(moved) + " (largest minus smallest mean over the levels).")
+        else:
+            bullets.append(f"On `{row}`, no flaw's levels move any method's mean distance by more than {MOVE_CM:g} cm.")
+        for m in methods:
+            mine = list(cells(row, m))
+            split = [(f, lv, c) for f, lv, c in mine if np.ptp(_cm(c)) > SPLIT_CM]
+            if not split:
+                continue
+            best = min(mine, key=lambda fc: _cm(fc[2]).mean())
+            default = next((c for f, lv, c in mine if lv == 1.0), None)
+            by_seed = [] if default is None else sorted(zip(default.seeds, _cm(default)))
+            at_default = ("" if default is None else "; with every flaw at its default, seeds "
+                          + ", ".join(str(sd) for sd, _ in by_seed) + " end "
+                          + ", ".join(f"{v:.1f}" for _, v in by_seed) + " cm from the part")
+            def setting(f: str, lv: float) -> tuple:
+                return ("default",) if lv == 1.0 else (f, lv)  # the default cell is level x1 of every flaw
+
+            bullets.append(f"{label(m)}'s seeds split on `{row}`: in {len({setting(f, lv) for f, lv, _ in split})} of "
+                           f"{len({setting(f, lv) for f, lv, _ in mine})} settings they end more than {SPLIT_CM:g} cm apart"
+                           f"{at_default}. Its lowest mean there is `{best[0]}` at x{best[1]:g} "
+                           f"({_cm(best[2]).mean():.1f} cm, seeds {_cm(best[2]).min():.1f}-{_cm(best[2]).max():.1f} cm).")
+        for flaw in flaws:
+            per_level = defaultdict(dict)
+            for m in methods:
+                for f, lv, c in cells(row, m):
+                    if f == flaw:
+                        per_level[lv][m] = sorted(zip(c.seeds, c.distances_m))
+            if len(per_level) > 1 and all(v == next(iter(per_level.values())) for v in per_level.values()):
+                bullets.append(f"`{flaw}` leaves every record of `{row}` the same at all {len(per_level)} levels.")
+    lifts = [(sum(c.lifts), len(c.lifts)) for c in summary.values() if c.lifts]
+    if lifts:
+        most = max(lifts)
+        bullets.append(f"The lift test succeeds in at most {most[0]} of {most[1]} trials in any cell.")
+    return bullets
+
+
 def markdown(records: list[dict]) -> str:
     """The table (one per table row: flaw x level by method) and the generated paragraph, as Markdown."""
     from naf_bench.eval.tables import METHOD_LABEL, provenance
@@ -455,8 +533,11 @@ def markdown(records: list[dict]) -> str:
                         cells.append(_lift_cell(s) or "-")
                 lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
-    lines += ["## What it shows (generated from the numbers above)", "", findings(summary, rows, flaws, methods), "",
-              "Produced by `naf-bench ablate-features` from `results/feature_ablation/records/`.", ""]
+    lines += ["## What it shows (generated from the numbers above)", "", findings(summary, rows, flaws, methods), ""]
+    facts = seed_facts(summary, rows, flaws, methods)
+    if facts:
+        lines += ["## What the seeds add (generated from the records)", "", *[f"- {b}" for b in facts], ""]
+    lines += ["Produced by `naf-bench ablate-features` from `results/feature_ablation/records/`.", ""]
     mine = [r for r in records if r.get("feature_ablation")]
     if mine:  # one config hash a cell: count them rather than list them all
         lines += [f"- {p}" for p in provenance(mine) if not p.startswith("config hash")]

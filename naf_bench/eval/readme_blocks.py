@@ -44,6 +44,7 @@ BLOCK_SOURCES = {
     "generalisation-findings": ("generalisation/tables/findings.md", BULLETS),
     "feature-ablation": ("feature_ablation/table.md", EVERY_TABLE),
     "feature-ablation-reading": ("feature_ablation/table.md", GENERATED_READING),
+    "feature-ablation-seeds": ("feature_ablation/table.md", BULLETS),
     "robustness": ("figures/robustness/summary.md", None),
 }
 """Block name -> (file under the results folder, what to copy: the first Markdown table, its rows filtered to those

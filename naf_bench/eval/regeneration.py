@@ -13,6 +13,10 @@ Two measures, both written by the code as it ran, never by hand:
   time is about this divided by P. A lift-tested cell of the feature ablation shares its seed's optimisation with
   the lift-free cell, so only its selection and lift are counted.
 
+- *wall, at least*: the larger of the two lower bounds on the step's wall time, the measured wall and the trials'
+  own time divided by the most processes the step had going at once (P processes cannot do more than P seconds
+  of trial work a second). Where every run logged its times the two agree to within the processes' idle time.
+
 ``tables/regeneration.md`` is written by ``naf-bench tables`` (and ``ablate``) and copied into the README between
 ``regeneration`` markers. Nothing here runs a trial.
 """
@@ -140,10 +144,11 @@ def step_times(results: Path, step: Step) -> dict | None:
         return None
     logs = [s for s in _logs(Path(results) / step.logs) if _belongs(step, s.get("methods", []))]
     counts = [_trials_run(s) for s in logs]
-    return {"trials": len(records), "trial_s": sum(_trial_seconds(r) for r in records),
-            "wall_s": _wall_seconds(logs), "runs": len(logs),
+    trial_s, wall_s, processes = sum(_trial_seconds(r) for r in records), _wall_seconds(logs), _most_processes(logs)
+    return {"trials": len(records), "trial_s": trial_s, "wall_s": wall_s, "runs": len(logs),
             "logged_trials": sum(c for c in counts if c is not None),
-            "logged_unknown": sum(c is None for c in counts), "processes": _most_processes(logs)}
+            "logged_unknown": sum(c is None for c in counts), "processes": processes,
+            "least_wall_s": max(wall_s, trial_s / max(processes, 1))}
 
 
 def _logged(trials: int, unknown: int) -> str:
@@ -159,12 +164,14 @@ def regeneration_markdown(results: Path) -> str:
              "*measured wall*: the time during which at least one of the step's runs was running, from the start and "
              "end times the runs logged when they ended (runs side by side counted once; a run stopped without ending "
              "logs nothing: *trials in logged runs* says how much they cover); *processes*: the most the step had "
-             "going at once; *trials' own time*: the sum of the "
+             "going at once; *wall, at least*: the larger of the measured wall and the trials' own time over the "
+             "processes, both lower bounds on the step's wall time; *trials' own time*: the sum of the "
              "step's trials' stage timings, as each record keeps them (about P times the wall time on P processes). "
              "`naf_bench/eval/regeneration.py` explains them.", "",
              "| step | command | trials recorded | trials' own time | measured wall | runs logged | trials in logged runs "
-             "| processes |", "|---|---|---|---|---|---|---|---|"]
-    total = {"trials": 0, "trial_s": 0.0, "wall_s": 0.0, "logged_trials": 0, "logged_unknown": 0, "runs": 0}
+             "| processes | wall, at least |", "|---|---|---|---|---|---|---|---|---|"]
+    total = {"trials": 0, "trial_s": 0.0, "wall_s": 0.0, "logged_trials": 0, "logged_unknown": 0, "runs": 0,
+             "least_wall_s": 0.0}
     for step in STEPS:
         t = step_times(results, step)
         if t is None:
@@ -174,11 +181,11 @@ def regeneration_markdown(results: Path) -> str:
         procs = str(t["processes"]) if t["runs"] else "-"
         lines.append(f"| {step.name} | `{step.command}` | {t['trials']} | {_hours(t['trial_s'])} | "
                      f"{_hours(t['wall_s']) if t['runs'] else '-'} | {t['runs']} | "
-                     f"{_logged(t['logged_trials'], t['logged_unknown'])} | {procs} |")
+                     f"{_logged(t['logged_trials'], t['logged_unknown'])} | {procs} | {_hours(t['least_wall_s'])} |")
     if total["trials"]:
         lines.append(f"| all | | {total['trials']} | {_hours(total['trial_s'])} | "
                      f"{_hours(total['wall_s']) if total['runs'] else '-'} | {total['runs']} | "
-                     f"{_logged(total['logged_trials'], total['logged_unknown'])} | |")
+                     f"{_logged(total['logged_trials'], total['logged_unknown'])} | | {_hours(total['least_wall_s'])} |")
     else:
         lines += ["", "No records yet."]
     lines += ["", "Produced by `naf-bench tables` from the records and the runs' logs."]
