@@ -314,6 +314,6 @@ def test_the_seed_bullets_say_what_moves_where_seeds_split_and_which_flaw_change
     assert facts[1] == ("NAF's seeds split on `r`: in 3 of 4 settings they end more than 10 cm apart; with every flaw "
                         "at its default, seeds 0, 1, 2 end 50.0, 5.0, 60.0 cm from the part. Its lowest mean there is "
                         "`drift` at x0 (4.0 cm, seeds 4.0-4.0 cm).")
-    assert "`view_noise` leaves every record of `r` the same at all 2 levels." in facts
+    assert "`view_noise` leaves every distance of `r` the same at all 2 levels." in facts
     assert facts[-1] == "The lift test succeeds in at most 1 of 3 trials in any cell."
     assert "- NAF's seeds split" in fa.markdown(recs)

@@ -450,6 +450,9 @@ def seed_facts(summary: dict, rows: list[str], flaws: list[str], methods: list[s
                 if c is not None and c.distances_m:
                     yield flaw, lv, c
 
+    def setting(flaw: str, level: float) -> tuple:
+        return ("default",) if level == 1.0 else (flaw, level)  # the default cell is level x1 of every flaw
+
     bullets = []
     for row in rows:
         moved = []
@@ -477,9 +480,6 @@ def seed_facts(summary: dict, rows: list[str], flaws: list[str], methods: list[s
             at_default = ("" if default is None else "; with every flaw at its default, seeds "
                           + ", ".join(str(sd) for sd, _ in by_seed) + " end "
                           + ", ".join(f"{v:.1f}" for _, v in by_seed) + " cm from the part")
-            def setting(f: str, lv: float) -> tuple:
-                return ("default",) if lv == 1.0 else (f, lv)  # the default cell is level x1 of every flaw
-
             bullets.append(f"{label(m)}'s seeds split on `{row}`: in {len({setting(f, lv) for f, lv, _ in split})} of "
                            f"{len({setting(f, lv) for f, lv, _ in mine})} settings they end more than {SPLIT_CM:g} cm apart"
                            f"{at_default}. Its lowest mean there is `{best[0]}` at x{best[1]:g} "
@@ -491,7 +491,7 @@ def seed_facts(summary: dict, rows: list[str], flaws: list[str], methods: list[s
                     if f == flaw:
                         per_level[lv][m] = sorted(zip(c.seeds, c.distances_m))
             if len(per_level) > 1 and all(v == next(iter(per_level.values())) for v in per_level.values()):
-                bullets.append(f"`{flaw}` leaves every record of `{row}` the same at all {len(per_level)} levels.")
+                bullets.append(f"`{flaw}` leaves every distance of `{row}` the same at all {len(per_level)} levels.")
     lifts = [(sum(c.lifts), len(c.lifts)) for c in summary.values() if c.lifts]
     if lifts:
         most = max(lifts)
