@@ -110,3 +110,14 @@ def test_the_feature_ablation_blocks_copy_every_row_table_and_the_generated_read
     assert blocks["feature-ablation"] == ("**scene/a**\n\n| flaw | x |\n|---|---|\n| drift | 1 |\n\n"
                                           "**object/b**\n\n| flaw | x |\n|---|---|\n| drift | 2 |")
     assert blocks["feature-ablation-reading"] == "NAF degrades\nfastest."
+
+
+def test_the_committed_feature_ablation_table_equals_what_its_records_give():
+    from naf_bench.eval.feature_ablation import markdown
+    from naf_bench.eval.records import load_records
+
+    path = RESULTS / "feature_ablation" / "table.md"
+    if not path.is_file():
+        pytest.skip("no feature-ablation table committed yet")
+    expected = markdown(load_records(RESULTS / "feature_ablation"))
+    assert path.read_text() == expected, "feature_ablation/table.md is stale (run `naf-bench ablate-features`)"
