@@ -26,15 +26,39 @@ def ensure_writable_dir(path: str | os.PathLike) -> Path:
     return out
 
 
-def stamped_path(folder: Path, prefix: str, started, suffix: str = ".json") -> Path:
-    """``folder/<prefix>_<UTC time of started>.json``, numbered ``_2``, ``_3``... if that file exists (two runs
-    started in the same second): the name of one run's log."""
+def write_stamped_json(folder: Path, prefix: str, started, obj) -> Path:
+    """Write ``obj`` as JSON to a new file ``folder/<prefix>_<UTC time of started>.json``, numbered ``_2``, ``_3``...
+    if that name is taken (two runs started in the same second); the path written. An existing file is never
+    replaced, even by a process that picks the same name at the same instant: the complete file is put in place by
+    a hard link, which fails if the name exists."""
+    folder = Path(folder)
     stamp = started.strftime("%Y-%m-%dT%H-%M-%SZ")
-    path, n = Path(folder) / f"{prefix}_{stamp}{suffix}", 1
-    while path.exists():
-        n += 1
-        path = Path(folder) / f"{prefix}_{stamp}_{n}{suffix}"
-    return path
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{prefix}_{stamp}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write((to_json(obj) + "\n").encode("utf-8"))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        n = 1
+        while True:
+            path = folder / (f"{prefix}_{stamp}.json" if n == 1 else f"{prefix}_{stamp}_{n}.json")
+            try:
+                os.link(tmp, path)
+                return path
+            except FileExistsError:
+                n += 1
+            except OSError:  # no hard links on this file system: reserve the name, then move the file onto it
+                try:
+                    os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+                except FileExistsError:
+                    n += 1
+                    continue
+                os.replace(tmp, path)
+                return path
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:

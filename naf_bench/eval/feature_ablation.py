@@ -246,14 +246,13 @@ def write_wall_time(folder: Path, started: datetime, wall_s: float, status: str,
     """``folder/run_<UTC start>.json``: how long one ``ablate-features`` process took for the trials it ran (wall s,
     measured by itself), what it ran, and the versions; the path written."""
     from naf_bench.eval.records import software_versions
-    from naf_bench.io import atomic_write_json, ensure_writable_dir, stamped_path
+    from naf_bench.io import ensure_writable_dir, write_stamped_json
 
-    path = stamped_path(ensure_writable_dir(Path(folder)), "run", started)
-    atomic_write_json(path, {"status": status, "started_utc": started.isoformat(timespec="seconds"),
-                             "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                             "wall_s": round(wall_s, 3), "trials_planned": trials, **what,
-                             "versions": software_versions()})
-    return path
+    return write_stamped_json(ensure_writable_dir(Path(folder)), "run", started,
+                              {"status": status, "started_utc": started.isoformat(timespec="seconds"),
+                               "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                               "wall_s": round(wall_s, 3), "trials_planned": trials, **what,
+                               "versions": software_versions()})
 
 
 def run_jobs(jobs: list[Job], seeds, root: Path, device: str, progress: bool, log: Callable[[str], None]) -> None:

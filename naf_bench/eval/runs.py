@@ -663,10 +663,9 @@ def write_sweep_log(folder: Path, result: SweepResult, groups: list[SweepGroup],
     ``versions`` (default: this process's :func:`naf_bench.eval.records.software_versions`); the path written.
     :func:`naf_bench.eval.tables.sweeps_markdown` makes a table of these files."""
     from naf_bench.eval.records import config_hash, software_versions
-    from naf_bench.io import atomic_write_json, ensure_writable_dir, stamped_path
+    from naf_bench.io import ensure_writable_dir, write_stamped_json
 
-    path = stamped_path(ensure_writable_dir(Path(folder)), "sweep", started_utc)
-    atomic_write_json(path, {
+    return write_stamped_json(ensure_writable_dir(Path(folder)), "sweep", started_utc, {
         "sweep_version": SWEEP_LOG_VERSION, "status": status,
         "started_utc": started_utc.isoformat(timespec="seconds"),
         "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -679,7 +678,6 @@ def write_sweep_log(folder: Path, result: SweepResult, groups: list[SweepGroup],
         "cpu_count": os.cpu_count(), "config_hash": config_hash(cfg),
         "versions": versions if versions is not None else software_versions(),
     })
-    return path
 
 
 def run_row(row: Row, method: str, seeds, cfg: BenchConfig, out: Path, resume: bool = False, workers: int = 1,
