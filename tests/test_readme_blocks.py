@@ -77,8 +77,7 @@ def test_committed_tables_are_rebuilt_identically_from_the_committed_records(fol
     """Every table `naf-bench tables` writes (per table .md/.tex, summary, comparison, paired, findings, sweeps) is
     committed and up to date, for the tables' seeds and for the held-out generalisation seeds."""
     results = ROOT / folder
-    if folder != "results" and not (results / "records").is_dir():
-        pytest.skip(f"{folder} has no records yet")
+    assert (results / "records").is_dir(), f"{folder}/records is missing: the committed results are incomplete"
     shutil.copytree(results / "records", tmp_path / "records")
     if (results / "sweeps").is_dir():  # the sweeps' wall times (tables/sweeps.md) come from the sweeps' own logs
         shutil.copytree(results / "sweeps", tmp_path / "sweeps")
@@ -96,8 +95,7 @@ def test_the_committed_regeneration_wall_times_equal_what_the_records_and_logs_g
     from naf_bench.eval.regeneration import regeneration_markdown
 
     path = RESULTS / "tables" / "regeneration.md"
-    if not path.is_file():
-        pytest.skip("no regeneration table committed yet")
+    assert path.is_file(), "tables/regeneration.md is not committed (run `naf-bench tables --rebuild-only`)"
     assert path.read_text() == regeneration_markdown(RESULTS), "tables/regeneration.md is stale (run `naf-bench tables --rebuild-only`)"
 
 
@@ -117,7 +115,7 @@ def test_the_committed_feature_ablation_table_equals_what_its_records_give():
     from naf_bench.eval.records import load_records
 
     path = RESULTS / "feature_ablation" / "table.md"
-    if not path.is_file():
-        pytest.skip("no feature-ablation table committed yet")
+    assert path.is_file(), "feature_ablation/table.md is not committed (run `naf-bench ablate-features`)"
+    assert (RESULTS / "feature_ablation" / "records").is_dir(), "feature_ablation/records is not committed"
     expected = markdown(load_records(RESULTS / "feature_ablation"))
     assert path.read_text() == expected, "feature_ablation/table.md is stale (run `naf-bench ablate-features`)"
