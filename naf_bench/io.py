@@ -26,6 +26,22 @@ def ensure_writable_dir(path: str | os.PathLike) -> Path:
     return out
 
 
+def _temporary_file(folder: Path, prefix: str, data: bytes) -> str:
+    """A hidden temporary file in ``folder`` holding ``data``, with ordinary permissions; its path. Nothing is left
+    behind if writing fails."""
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{prefix}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file ordinary permissions
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return tmp
+
+
 def write_stamped_json(folder: Path, prefix: str, started, obj) -> Path:
     """Write ``obj`` as JSON to a new file ``folder/<prefix>_<UTC time of started>.json``, numbered ``_2``, ``_3``...
     if that name is taken (two runs started in the same second); the path written. An existing file is never
@@ -33,13 +49,8 @@ def write_stamped_json(folder: Path, prefix: str, started, obj) -> Path:
     a hard link, which fails if the name exists."""
     folder = Path(folder)
     stamp = started.strftime("%Y-%m-%dT%H-%M-%SZ")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{prefix}_{stamp}.", suffix=".tmp")
+    tmp = _temporary_file(folder, f"{prefix}_{stamp}", (to_json(obj) + "\n").encode("utf-8"))
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write((to_json(obj) + "\n").encode("utf-8"))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
         n = 1
         while True:
             path = folder / (f"{prefix}_{stamp}.json" if n == 1 else f"{prefix}_{stamp}_{n}.json")
@@ -64,13 +75,8 @@ def write_stamped_json(folder: Path, prefix: str, started, obj) -> Path:
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = _temporary_file(path.parent, path.name, data)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file ordinary permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
