@@ -145,6 +145,11 @@ class OptimisationRecord:
     """Palm positions (3,) world frame (m) of the executed restart during the optimisation."""
     feature_scale: float = 1.0
     """What the feature term was divided by (``optim.normalise_feature_term``; 1: not divided)."""
+    field_evaluation: dict | None = None
+    """How the optimiser read the field: ``path`` "baked" (``fields.bake``, with nodes baked per level, ``bake_s``
+    seconds and query points per level) or "exact"."""
+    steps_run: int | None = None
+    """Adam steps taken (fewer than ``optim.steps`` when the early stop ended the run)."""
 
 
 @dataclass(frozen=True)
@@ -198,7 +203,8 @@ class TrialRecord:
             "optimisation": {"energy": opt.energy, "terms": opt.terms, "restart_energies": opt.restart_energies,
                              "best_restart": opt.best_restart, "lowest_energy_restart": opt.lowest_energy_restart,
                              "reachability_by_restart": opt.reachability_by_restart,
-                             "palm_trajectory": opt.palm_trajectory, "feature_scale": opt.feature_scale},
+                             "palm_trajectory": opt.palm_trajectory, "feature_scale": opt.feature_scale,
+                             "field_evaluation": opt.field_evaluation, "steps_run": opt.steps_run},
             "query_to_target_part_m": self.query_to_target_part_m, "scene_points": int(self.scene_points),
             "versions": self.versions, "config_hash": self.config_hash, "config": dataclasses.asdict(self.config),
             "torch_threads": int(self.torch_threads), "timings_s": self.timings_s,

@@ -170,10 +170,17 @@ def features(sensed: SensedScene, backbone, cfg: BenchConfig) -> FeaturedScene:
     return FeaturedScene(sensed, feats, time.perf_counter() - t0)
 
 
-def field(featured: FeaturedScene, method: Method, pretrained, cfg: BenchConfig, device: str = "cpu") -> SceneField:
-    """The method's field around the scene (``method.build_field``), using what it pre-trained."""
+def field(featured: FeaturedScene, method: Method, pretrained, cfg: BenchConfig, device: str = "cpu",
+          bake: bool = True) -> SceneField:
+    """The method's field around the scene (``method.build_field``), using what it pre-trained; with ``bake`` and
+    ``fields.bake.enabled`` (the default) wrapped so the optimiser reads it from lazily baked grids
+    (:mod:`naf_bench.fields.baked`), whatever the kind."""
+    from naf_bench.fields.baked import baked
+
     t0 = time.perf_counter()
     built = method.build_field(featured.features, cfg, pretrained, device)
+    if bake:
+        built = baked(built, cfg.fields.bake)
     return SceneField(featured, built, time.perf_counter() - t0)
 
 
@@ -254,7 +261,8 @@ def record(ctx: RowContext, featured: FeaturedScene, scene_field: SceneField, tr
         energy=opt.energy, terms=opt.terms, restart_energies=opt.restart_energies, best_restart=opt.best_restart,
         lowest_energy_restart=transferred.result.best_restart,
         reachability_by_restart=selected.reachability_by_restart if selected is not None else None,
-        palm_trajectory=[p[opt.best_restart, :3] for p in opt.trajectory], feature_scale=float(getattr(opt, "feature_scale", 1.0)))
+        palm_trajectory=[p[opt.best_restart, :3] for p in opt.trajectory], feature_scale=float(getattr(opt, "feature_scale", 1.0)),
+        field_evaluation=field_evaluation(scene_field.field), steps_run=int(getattr(opt, "steps_run", 0)) or None)
     return TrialRecord(
         row=row.name, table=row.table, method=ctx.method.name, seed=int(featured.sensed.request.seed),
         test_task=featured.sensed.request.task, demo=ctx.demo.name, target=featured.sensed.scene.target,
@@ -267,6 +275,14 @@ def record(ctx: RowContext, featured: FeaturedScene, scene_field: SceneField, tr
 
 
 # -- helpers of the stages -------------------------------------------------------------------
+
+
+def field_evaluation(built) -> dict:
+    """How the optimiser read the field: ``{"path": "exact"}``, or ``"baked"`` with what baking did (nodes per
+    level, seconds baking, query points per level: :meth:`naf_bench.fields.baked.BakedField.stats`)."""
+    from naf_bench.fields.baked import BakedField
+
+    return {"path": "baked", **built.stats()} if isinstance(built, BakedField) else {"path": "exact"}
 
 
 def choose_reachable(hand, opt, test, restart=None, screen_by_lift: bool = False) -> tuple[object, list[dict]]:

@@ -57,7 +57,8 @@ def prepare_row(row: Row, method_name: str, cfg: BenchConfig, device: str = "cpu
             + ("loaded from cache" if pretrained.from_cache else f"took {timings['pretrain']:.1f} s"))
     t2 = time.perf_counter()
     demo_scene = stages.features(stages.sense(SceneRequest(demo.task, demo.seed), cfg), backbone, cfg)
-    demo_field = stages.field(demo_scene, method, pretrained, cfg, device).field
+    # the demo's features are read once, at the demo hand: exactly, whether or not the test fields are baked
+    demo_field = stages.field(demo_scene, method, pretrained, cfg, device, bake=False).field
     target = demo_features(hand, demo_field, demo.grasp.position, demo.grasp.rotation, demo.grasp.joints)
     timings["demo"] = time.perf_counter() - t2
     return RowContext(row, method, cfg, device, backbone, hand, demo, pretrained, target, timings)

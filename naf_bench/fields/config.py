@@ -142,6 +142,36 @@ class NAFIDWResidualConfig:
 
 
 @dataclass(frozen=True)
+class BakeConfig:
+    """A field sampled once onto lazily filled grids and read by trilinear interpolation (:mod:`naf_bench.fields.baked`).
+
+    During a trial the field is a fixed function of position (scene and networks do not change while the hand
+    moves), so each grid node is computed once, the first time a query needs it, and every later query near it
+    is read from the grid. Three levels, finest first: a query takes the finest level whose band around the
+    support holds it; outside the coarse box the exact field answers. The numbers come from the accuracy
+    benchmark in docs/speed.md (``benchmarks/bench_bake.py``).
+    """
+
+    enabled: bool = True
+    """Answer the optimiser's queries from the baked grids (off: the exact field at every query)."""
+    fine_spacing_m: float = 0.004
+    """Node spacing of the finest grid (m): the cloud's 4 mm voxel."""
+    fine_band_m: float = 0.03
+    """The finest grid covers the cells within this distance of a support point (m, per axis)."""
+    mid_spacing_m: float = 0.01
+    """Node spacing of the middle grid (m)."""
+    mid_band_m: float = 0.12
+    """The middle grid covers the cells within this distance of a support point (m, per axis)."""
+    coarse_spacing_m: float = 0.02
+    """Node spacing of the coarse grid (m)."""
+    margin_m: float = 0.6
+    """The coarse grid covers the support's bounding box grown by this much on every side (m): the hands' starts
+    (palms at most 0.3 m from the cloud's centre) and their reach; beyond it the exact field answers."""
+    nodes_per_call: int = 16384
+    """Grid nodes evaluated by one call of the exact field while baking (bounds memory)."""
+
+
+@dataclass(frozen=True)
 class FieldsConfig:
     """Every field kind's settings and where pre-trained weights are cached."""
 
@@ -155,5 +185,7 @@ class FieldsConfig:
     """The naf_idw_residual control (IDW weights times a bounded learned factor over 512 key points)."""
     dff_sharp: DFFSharpConfig = field(default_factory=DFFSharpConfig)
     """The dff_sharp control (IDW with a learned power, no attention)."""
+    bake: BakeConfig = field(default_factory=BakeConfig)
+    """The test scene's field baked onto grids for the hand optimisation (every field kind alike)."""
     cache_dir: str | None = None
     """Folder of cached pre-trained decoders and refiners (keyed by a hash of scenes and settings); None: $NAF_BENCH_CACHE_DIR, else $XDG_CACHE_HOME/naf-bench, else ~/.cache/naf-bench; "" disables caching."""

@@ -137,10 +137,24 @@ def farthest_point_sampling(points: np.ndarray, count: int) -> np.ndarray:
     p = points.astype(np.float64)
     chosen = np.empty(count, dtype=np.int64)
     chosen[0] = int(np.argmax(((p - p.mean(axis=0)) ** 2).sum(1)))
-    nearest = ((p - p[chosen[0]]) ** 2).sum(1)
+    # Squared distances as (dx^2 + dy^2) + dz^2 over contiguous columns into buffers kept for the whole loop: the
+    # same sums, in the same order, as ((p - c) ** 2).sum(1), without allocating three arrays per point chosen.
+    columns = [np.ascontiguousarray(p[:, a]) for a in range(3)]
+    nearest, d2, term = np.empty(n), np.empty(n), np.empty(n)
+
+    def squared_distances(c: int, out: np.ndarray) -> np.ndarray:
+        np.subtract(columns[0], columns[0][c], out=out)
+        np.multiply(out, out, out=out)
+        for col in columns[1:]:
+            np.subtract(col, col[c], out=term)
+            np.multiply(term, term, out=term)
+            np.add(out, term, out=out)
+        return out
+
+    squared_distances(chosen[0], nearest)
     for k in range(1, count):
         chosen[k] = int(np.argmax(nearest))
-        np.minimum(nearest, ((p - p[chosen[k]]) ** 2).sum(1), out=nearest)
+        np.minimum(nearest, squared_distances(chosen[k], d2), out=nearest)
     return np.sort(chosen)
 
 

@@ -20,6 +20,13 @@ class OptimConfig:
     """Adam steps."""
     lr: float = 0.01
     """Adam learning rate at the start of the cosine schedule."""
+    early_stop_tolerance: float = 3e-4
+    """Stop once no restart's total energy has changed by more than this over the last ``early_stop_window`` steps
+    (the energy's own unit, dimensionless; 0: run every step). The cosine schedule still spans ``steps``, so a stop
+    only cuts its tail, where the rate is near zero: on monkey_back (DFF, NAF, seeds 0-3) 3e-4 stopped at steps
+    241-294 with the same winner, 0.05 cm at most from the full run's (1e-3 changed one winner; docs/speed.md)."""
+    early_stop_window: int = 10
+    """Steps over which the early stop compares each restart's energy."""
     w_pen: float = 0.1
     """Weight of E_pen (summed depth in m of scene points inside the hand)."""
     w_spen: float = 0.01

@@ -137,7 +137,7 @@ def synthesise_candidates(hand: HandModel, surface: SynthesisSurface, cfg: Synth
     """One round: ``cfg.restarts`` hands optimised against ``surface`` (world, m), returned lowest energy first."""
     opt_cfg = OptimConfig(restarts=cfg.restarts, steps=cfg.steps, lr=cfg.lr, init="cone", init_distance_m=cfg.init_distance_m,
                           init_cone_deg=cfg.init_cone_deg, init_elevation_deg=cfg.init_elevation_deg,
-                          joint_lr_scale=cfg.joint_lr_scale)
+                          joint_lr_scale=cfg.joint_lr_scale, early_stop_tolerance=0.0)  # every step, as the demos were made
     init = initial_params(hand, np.asarray(surface.part_points, np.float64).mean(axis=0), opt_cfg, generator)
     energy = energy_for(hand, surface, cfg, opt_cfg, table_z)
     # optimise the whole batch once, then split it into one result per restart, best first

@@ -72,6 +72,8 @@ class OptimResult:
     """Total energy of every restart every ``trajectory_every`` steps."""
     feature_scale: float = 1.0
     """What E_feat was divided by (:func:`feature_scale`; 1 when ``normalise_feature_term`` is off)."""
+    steps_run: int = 0
+    """Adam steps taken (fewer than ``cfg.steps`` when the early stop ended the run)."""
 
 
 def _rotation_facing(direction: torch.Tensor, roll: torch.Tensor, forearm_towards: np.ndarray) -> torch.Tensor:
@@ -183,6 +185,9 @@ def optimise_hands(hand: HandModel, init: torch.Tensor, energy_fn: EnergyFn, cfg
     opt = torch.optim.Adam([{"params": [pose], "lr": cfg.lr}, {"params": [raw_joints], "lr": cfg.lr * cfg.joint_lr_scale}])
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(cfg.steps, 1))
     trajectory, history = [], []
+    window = max(1, int(cfg.early_stop_window))
+    recent: list[torch.Tensor] = []  # total energies of the last ``window`` + 1 steps, for the early stop
+    steps_run = 0
     for step in range(cfg.steps):
         opt.zero_grad(set_to_none=True)
         params = torch.cat([pose, raw_joints], dim=1)
@@ -190,6 +195,11 @@ def optimise_hands(hand: HandModel, init: torch.Tensor, energy_fn: EnergyFn, cfg
         if step % cfg.trajectory_every == 0:
             trajectory.append(params.detach().cpu().numpy().copy())
             history.append(total.detach().cpu().tolist())
+        if cfg.early_stop_tolerance > 0:
+            recent = [*recent[-window:], total.detach()]
+            if len(recent) > window and bool(((recent[-1] - recent[0]).abs() <= cfg.early_stop_tolerance).all()):
+                break  # every restart has settled: the rest of the schedule would not move them
+        steps_run = step + 1
         total.sum().backward()
         with torch.no_grad():  # a non-finite gradient (e.g. a degenerate rotation) must not poison the batch
             for leaf in (pose, raw_joints):
@@ -206,7 +216,8 @@ def optimise_hands(hand: HandModel, init: torch.Tensor, energy_fn: EnergyFn, cfg
     result = OptimResult(
         params=params[0].clone(), position=np.zeros(3), rotation=np.eye(3), joints=np.zeros(0), energy=float("inf"),
         terms={}, restart_energies=[float(e) for e in total], best_restart=0, restart_params=params.clone(),
-        restart_terms={k: [float(x) for x in v] for k, v in terms.items()}, trajectory=trajectory, energy_history=history)
+        restart_terms={k: [float(x) for x in v] for k, v in terms.items()}, trajectory=trajectory, energy_history=history,
+        steps_run=steps_run)
     return select_restart(hand, result, int(torch.argmin(total)))
 
 
@@ -293,7 +304,8 @@ def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Te
     target = target_features.to(hand.dtype)
     if support_points is None:  # a FeatureField says which points it reads; a bare function gets the cloud
         support_points = getattr(field_fn, "support_points", scene_points)
-    scale = feature_scale(field_fn, support_points) if cfg.normalise_feature_term else 1.0
+    # the scale is the field's own, so a baked field (naf_bench.fields.baked) is measured through its exact one
+    scale = feature_scale(getattr(field_fn, "exact_field", field_fn), support_points) if cfg.normalise_feature_term else 1.0
 
     def energy(state: HandState):
         feats = field_fn(hand.query_points(state))
