@@ -12,9 +12,13 @@ measured side by side (issue 15, item 7):
 (c) trial time now / trial time of the commit before this work: ``--baseline PATH`` runs the same trials with
     the code checked out at PATH (``git worktree add /tmp/old efaea90``) in a subprocess of this run; without it
     the figures measured for that commit (:data:`BASELINE`, below) are used, which were taken on another day and
-    load.
+    load;
+(d) baked against exact fields (issue 30): every trial runs with ``fields.bake`` on and off, interleaved seed by
+    seed in one process on one core, so both meet the same load; targets: median DFF trial (warm caches, sense to
+    record) at most 5 s baked, NAF's median at most 1.2x DFF's, and the 660-trial table sweep on 2 processes in
+    at most 1 hour at the measured per-trial time.
 
-    python benchmarks/bench_trial.py [--trials 3] [--row NAME] [--methods naf,sparsedff,dff] [--baseline /tmp/old]
+    python benchmarks/bench_trial.py [--trials 3] [--paths baked,exact] [--row NAME] [--methods naf,sparsedff,dff] [--baseline /tmp/old]
     python benchmarks/bench_trial.py --records results       # summarise the timings stored in trial records
 """
 
@@ -46,26 +50,35 @@ BASELINE = {
 """What the commit before the performance work (efaea90) measured; filled from a ``--baseline`` run (see below)."""
 
 
-def fresh_records(row_name: str, trials: int, methods: list[str], log=print) -> list[dict]:
-    """Trial records of ``trials`` seeds per method on a row (uses only prepare_row / run_trial, which every
-    commit since the records gained timings has, so it also times an older checkout)."""
-    from naf_bench.config import BenchConfig
+def fresh_records(row_name: str, trials: int, methods: list[str], log=print, paths: tuple[str, ...] = ("baked",)) -> list[dict]:
+    """Trial records of ``trials`` seeds per method on a row, for each field path ("baked": ``fields.bake`` on, the
+    default; "exact": off), interleaved seed by seed so every path meets the same load; each record's ``method`` is
+    ``method/path`` when more than one path is timed (uses only prepare_row / run_trial, which every commit since
+    the records gained timings has, so it also times an older checkout)."""
+    from naf_bench.config import BenchConfig, apply_overrides
     from naf_bench.eval.experiments import load_experiments
     from naf_bench.eval.trials import prepare_row, run_trial
 
     torch.set_num_threads(1)
-    cfg = BenchConfig()
     exp = load_experiments()
     row = exp.row(row_name) if row_name else exp.rows_for_test("monkey_in_context")[0]
-    out = []
+    contexts = {}
     for method in methods:
-        ctx = prepare_row(row, method, cfg)
-        for seed in row.seeds[:trials]:
+        for path in paths:
+            cfg = BenchConfig() if path == "baked" and len(paths) == 1 else apply_overrides(
+                BenchConfig(), [f"fields.bake.enabled={'true' if path == 'baked' else 'false'}"])
+            contexts[(method, path)] = prepare_row(row, method, cfg)
+            run_trial(contexts[(method, path)], row.seeds[0])  # warm caches (sensed scenes, pre-training, imports)
+    out = []
+    for seed in row.seeds[:trials]:
+        for (method, path), ctx in contexts.items():
             t0 = time.perf_counter()
             record = run_trial(ctx, seed).to_dict()
             record["wall_s"] = time.perf_counter() - t0
+            if len(paths) > 1:
+                record["method"] = f"{method}/{path}"
             out.append(record)
-            log(f"  {method} seed {seed}: {record['wall_s']:.1f} s")
+            log(f"  {record['method']} seed {seed}: {record['wall_s']:.1f} s")
     return out
 
 
@@ -80,6 +93,8 @@ def summarise(records: list[dict]) -> dict[str, dict]:
     for r in records:
         for s in STAGES:
             by_method[r["method"]][s].append(float(r["timings_s"].get(s, 0.0)))
+        by_method[r["method"]]["bake"].append(float((r["timings_s"].get("optimise_detail") or {}).get("bake", 0.0)))
+        by_method[r["method"]]["steps"].append(float(r["optimisation"].get("steps_run") or 0))
         by_method[r["method"]]["trial"].append(trial_seconds(r))
     return {m: {k: float(np.median(v)) for k, v in d.items()} | {"n": len(d["trial"])} for m, d in by_method.items()}
 
@@ -189,8 +204,10 @@ def main() -> None:
     parser.add_argument("--baseline", default="", help="A checkout of the commit before the performance work, timed in this run.")
     parser.add_argument("--records", default="", help="Summarise the records under this results folder instead of running.")
     parser.add_argument("--trials-only", action="store_true", help="Print the fresh records as one JSON line (for --baseline).")
+    parser.add_argument("--paths", default="baked,exact", help="field paths timed side by side: baked (the default), exact")
     args = parser.parse_args()
     methods = [m for m in args.methods.split(",") if m]
+    paths = tuple(p for p in args.paths.split(",") if p)
 
     if args.trials_only:
         records = fresh_records(args.row, args.trials, methods, log=lambda s: print(s, file=sys.stderr))
@@ -206,13 +223,15 @@ def main() -> None:
         source = f"{len(records)} trial records in {args.records}"
     else:
         print("fresh trials (one torch thread):")
-        records = fresh_records(args.row, args.trials, methods)
+        records = fresh_records(args.row, args.trials, methods, paths=paths)
         source = f"{len(records)} fresh trials"
+        if len(paths) > 1:
+            methods = [f"{m}/{p}" for m in methods for p in paths]
     now = summarise(records)
     print(f"source: {source}")
     for m in methods:
         if m in now:
-            parts = ", ".join(f"{s} {now[m][s]:.1f}" for s in STAGES)
+            parts = ", ".join(f"{s} {now[m][s]:.1f}" for s in STAGES) + f" (of which baking {now[m]['bake']:.2f}); steps {now[m]['steps']:.0f}"
             print(f"{m:>9}: median trial {now[m]['trial']:.1f} s (n={now[m]['n']}); median by stage (s): {parts}; "
                   f"target <= 10 s: {'PASS' if now[m]['trial'] <= 10 else 'MISS'}")
 
@@ -227,12 +246,23 @@ def main() -> None:
         fr = field_ratio(args.row)
         print(f"(b) one field query (10 x 500, forward+backward, same 2048-point support): NAF {fr['naf_ms']:.1f} ms / "
               f"DFF {fr['dff_ms']:.1f} ms = {fr['ratio']:.2f} (issue 13 budget <= 1.5: {'PASS' if fr['ratio'] <= 1.5 else 'MISS'})")
+    if "naf/baked" in now and "dff/baked" in now:
+        d, n = now["dff/baked"]["trial"], now["naf/baked"]["trial"]
+        print(f"(d) baked: median DFF trial {d:.1f} s (target <= 5 s: {'PASS' if d <= 5 else 'MISS'}); NAF / DFF {n / d:.2f} "
+              f"(target <= 1.2: {'PASS' if n <= 1.2 * d else 'MISS'})")
+        per_trial = float(np.median([trial_seconds(r) for r in records if r["method"].endswith("/baked")]))
+        print(f"(d) 11 rows x 6 methods x 10 seeds at the median baked trial of these methods ({per_trial:.1f} s) on 2 "
+              f"processes: {660 * per_trial / 2 / 3600:.2f} h (the oracle's trials are not among them; target <= 1 h)")
+        for m in {r["method"].split("/")[0] for r in records}:
+            if f"{m}/exact" in now:
+                print(f"(d) {m:>9}: exact / baked median trial {now[f'{m}/exact']['trial'] / now[f'{m}/baked']['trial']:.2f}x, "
+                      f"optimise {now[f'{m}/exact']['optimise'] / now[f'{m}/baked']['optimise']:.2f}x")
     if "naf" in now and "dff" in now:
         r = now["naf"]["trial"] / now["dff"]["trial"]
         print(f"(b) NAF / DFF median trial: {r:.2f} (target <= 1.5: {'PASS' if r <= 1.5 else 'MISS'}); optimise stage "
               f"{now['naf']['optimise'] / now['dff']['optimise']:.2f}")
     if args.baseline:
-        old = summarise(run_baseline(args.baseline, args.row, args.trials, methods))
+        old = summarise(run_baseline(args.baseline, args.row, args.trials, [m.split("/")[0] for m in methods]))
         where = f"{args.baseline}, timed in this run"
     else:
         old = {m: {"trial": BASELINE["median_trial_s"].get(m), "optimise": BASELINE["median_optimise_s"].get(m)}

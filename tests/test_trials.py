@@ -54,7 +54,7 @@ def _stable(record) -> dict:
     return record
 
 
-RECORD_FIELDS_ADDED = {"optimisation": {"feature_scale"}}
+RECORD_FIELDS_ADDED = {"optimisation": {"feature_scale", "field_evaluation", "steps_run"}}
 """Record fields newer than the committed records, by section: a reader must not need them."""
 
 
@@ -90,7 +90,24 @@ def test_tiny_end_to_end_trial_reaches_a_lift_outcome(seed0_records, tiny_config
     # every stage was timed
     timings = record["timings_s"]
     stages = {"sense", "features", "field", "optimise", "select", "lift"}
-    assert set(timings) == stages | {"lift_detail"} and all(timings[s] > 0 for s in stages)
+    assert set(timings) == stages | {"lift_detail", "optimise_detail"} and all(timings[s] > 0 for s in stages)
+    assert 0 <= timings["optimise_detail"]["bake"] <= timings["optimise"]
+
+
+@pytest.mark.parametrize("method", TRANSFER_METHODS, ids=TRANSFER_METHODS)
+def test_the_record_names_the_baked_field_path_by_default(seed0_records, method):
+    evaluation = seed0_records[method].to_dict()["optimisation"]["field_evaluation"]
+    assert evaluation["path"] == "baked" and sum(evaluation["nodes"].values()) > 0
+    assert sum(evaluation["queries"].values()) > 0
+
+
+def test_the_record_names_the_exact_field_path_when_baking_is_off(tiny_config):
+    from naf_bench.eval.trials import prepare_row, run_trial
+
+    exact_config = apply_overrides(tiny_config, ["fields.bake.enabled=false"])
+    record = run_trial(prepare_row(ROW, "dff", exact_config), 0).to_dict()
+    assert record["optimisation"]["field_evaluation"] == {"path": "exact"}
+    assert record["config"]["fields"]["bake"]["enabled"] is False
 
 
 def test_records_keep_the_committed_layout(seed0_records, tmp_path):
@@ -429,7 +446,7 @@ def test_ablation_record_is_a_lift_free_trial_of_the_committed_layout(contexts):
     assert set(record) | {"record_version"} == set(committed) and "outcome" not in record
     assert record["ablation"] == {"scenes": 1, "with_demo_scene": False}
     assert record["optimisation"]["reachability_by_restart"] is None
-    assert set(record["timings_s"]) == {"sense", "features", "field", "optimise"}
+    assert set(record["timings_s"]) == {"sense", "features", "field", "optimise", "optimise_detail"}
     assert record["query_to_target_part_m"] is None or 0 <= record["query_to_target_part_m"] < 1
 
 

@@ -146,8 +146,8 @@ class OptimisationRecord:
     feature_scale: float = 1.0
     """What the feature term was divided by (``optim.normalise_feature_term``; 1: not divided)."""
     field_evaluation: dict | None = None
-    """How the optimiser read the field: ``path`` "baked" (``fields.bake``, with nodes baked per level, ``bake_s``
-    seconds and query points per level) or "exact"."""
+    """How the optimiser read the field: ``path`` "baked" (``fields.bake``, with nodes baked and query points
+    answered per level; the seconds baking took are ``timings_s["optimise_detail"]["bake"]``) or "exact"."""
     steps_run: int | None = None
     """Adam steps taken (fewer than ``optim.steps`` when the early stop ended the run)."""
 
@@ -187,7 +187,8 @@ class TrialRecord:
     config: BenchConfig
     torch_threads: int
     timings_s: dict
-    """Wall time (s) by stage: sense, features, field, optimise, select, lift (and lift_detail)."""
+    """Wall time (s) by stage: sense, features, field, optimise, select, lift (and lift_detail; optimise_detail's
+    bake, the part of optimise spent baking the field, when it was baked)."""
     lift: LiftResult | None = None
     """None for a lift-free record (the ablation)."""
     ablation: AblationSetting | None = None

@@ -251,6 +251,8 @@ def record(ctx: RowContext, featured: FeaturedScene, scene_field: SceneField, tr
     opt = selected.result if selected is not None else transferred.result
     timings: dict = {"sense": featured.sensed.seconds, "features": featured.seconds, "field": scene_field.seconds,
                      "optimise": transferred.seconds}
+    if hasattr(scene_field.field, "bake_s"):  # baking happens inside the optimisation, as queries reach new nodes
+        timings["optimise_detail"] = {"bake": scene_field.field.bake_s}
     if selected is not None:
         timings["select"] = selected.seconds
     if lifted is not None:
@@ -278,11 +280,15 @@ def record(ctx: RowContext, featured: FeaturedScene, scene_field: SceneField, tr
 
 
 def field_evaluation(built) -> dict:
-    """How the optimiser read the field: ``{"path": "exact"}``, or ``"baked"`` with what baking did (nodes per
-    level, seconds baking, query points per level: :meth:`naf_bench.fields.baked.BakedField.stats`)."""
+    """How the optimiser read the field: ``{"path": "exact"}``, or ``"baked"`` with what baking did (nodes baked
+    and query points answered, per level: :meth:`naf_bench.fields.baked.BakedField.stats`; its seconds go with the
+    record's timings, ``optimise_detail``)."""
     from naf_bench.fields.baked import BakedField
 
-    return {"path": "baked", **built.stats()} if isinstance(built, BakedField) else {"path": "exact"}
+    if not isinstance(built, BakedField):
+        return {"path": "exact"}
+    stats = built.stats()
+    return {"path": "baked", "nodes": stats["nodes"], "queries": stats["queries"]}
 
 
 def choose_reachable(hand, opt, test, restart=None, screen_by_lift: bool = False) -> tuple[object, list[dict]]:
