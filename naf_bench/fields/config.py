@@ -149,7 +149,7 @@ class BakeConfig:
     moves), so each grid node is computed once, the first time a query needs it, and every later query near it
     is read from the grid. Three levels, finest first: a query takes the finest level whose band around the
     support holds it; outside the coarse box the exact field answers. The numbers come from the accuracy
-    benchmark in docs/speed.md (``benchmarks/bench_bake.py``).
+    benchmark in docs/speed.md (``benchmarks/bench_bake_accuracy.py``).
     """
 
     enabled: bool = True
