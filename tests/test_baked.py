@@ -123,6 +123,17 @@ def test_each_query_is_answered_by_the_finest_level_that_holds_it_and_the_exact_
     torch.testing.assert_close(queries.grad[3:], far.grad)
 
 
+def test_queries_that_all_lie_beyond_the_grids_get_the_exact_field_before_anything_is_baked():
+    exact = _toy_field()
+    field = BakedField(exact, BakeConfig())
+    far = torch.tensor([[5.0, 5.0, 5.0], [-4.0, 2.0, 3.0]], requires_grad=True)
+    out = field.query(far)
+    assert sum(field.stats()["nodes"].values()) == 0 and field.stats()["queries"]["exact"] == 2
+    torch.testing.assert_close(out, exact.query(far.detach()))
+    out.sum().backward()
+    assert torch.isfinite(far.grad).all()
+
+
 def test_a_query_at_a_grid_node_reads_the_exact_feature_there():
     exact = _toy_field()
     field = BakedField(exact, BakeConfig())
@@ -173,13 +184,27 @@ def test_the_optimisation_stops_early_once_every_restart_has_settled():
     assert abs(stopped.energy - full.energy) < 1e-2
 
 
-def test_demo_synthesis_runs_every_step():
-    import inspect
-
+def test_demo_synthesis_runs_every_step(monkeypatch):
+    from naf_bench.hand.model import hand_model_for
     from naf_bench.optim import synthesis
 
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def capture(hand, init, energy, cfg):
+        seen.append(cfg)
+        raise Stop
+
+    monkeypatch.setattr(synthesis, "optimise_hands", capture)
+    monkeypatch.setattr(synthesis, "energy_for", lambda *a, **k: None)
+    surface = type("Surface", (), {"part_points": np.zeros((4, 3))})()
+    with pytest.raises(Stop):
+        synthesis.synthesise_candidates(hand_model_for(BenchConfig()), surface, BenchConfig().synthesis,
+                                        torch.Generator().manual_seed(0))
     # the demos and the oracle's candidates were made without the early stop; they must stay as they were
-    assert "early_stop_tolerance=0.0" in inspect.getsource(synthesis.synthesise_candidates)
+    assert seen[0].early_stop_tolerance == 0.0 and seen[0].steps == BenchConfig().synthesis.steps
 
 
 # -- farthest-point sampling --------------------------------------------------------------------------------------------

@@ -38,6 +38,7 @@ from naf_bench.eval.records import (
     row_config_hash,
     software_versions,
 )
+from naf_bench.fields.baked import BakedField, baked
 from naf_bench.objects.parts import PART_NAMES
 
 if TYPE_CHECKING:
@@ -175,8 +176,6 @@ def field(featured: FeaturedScene, method: Method, pretrained, cfg: BenchConfig,
     """The method's field around the scene (``method.build_field``), using what it pre-trained; with ``bake`` and
     ``fields.bake.enabled`` (the default) wrapped so the optimiser reads it from lazily baked grids
     (:mod:`naf_bench.fields.baked`), whatever the kind."""
-    from naf_bench.fields.baked import baked
-
     t0 = time.perf_counter()
     built = method.build_field(featured.features, cfg, pretrained, device)
     if bake:
@@ -251,7 +250,7 @@ def record(ctx: RowContext, featured: FeaturedScene, scene_field: SceneField, tr
     opt = selected.result if selected is not None else transferred.result
     timings: dict = {"sense": featured.sensed.seconds, "features": featured.seconds, "field": scene_field.seconds,
                      "optimise": transferred.seconds}
-    if hasattr(scene_field.field, "bake_s"):  # baking happens inside the optimisation, as queries reach new nodes
+    if isinstance(scene_field.field, BakedField):  # baking happens inside the optimisation, as queries reach new nodes
         timings["optimise_detail"] = {"bake": scene_field.field.bake_s}
     if selected is not None:
         timings["select"] = selected.seconds
@@ -283,8 +282,6 @@ def field_evaluation(built) -> dict:
     """How the optimiser read the field: ``{"path": "exact"}``, or ``"baked"`` with what baking did (nodes baked
     and query points answered, per level: :meth:`naf_bench.fields.baked.BakedField.stats`; its seconds go with the
     record's timings, ``optimise_detail``)."""
-    from naf_bench.fields.baked import BakedField
-
     if not isinstance(built, BakedField):
         return {"path": "exact"}
     stats = built.stats()

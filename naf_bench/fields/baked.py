@@ -17,9 +17,8 @@ exact         the wrapped field itself    everything beyond
 ============  ==========================  ===========================================
 
 A node's feature is computed by the wrapped field the first time a query
-needs it (never before, so the cost follows where the hands go: a few
-thousand nodes near the hands' paths, not the whole band) and kept for the
-trial. The interpolation is differentiable in the query points (the grid
+needs it (never before, so the cost follows where the hands go: about 50-100
+thousand nodes a trial, not the whole band) and kept for the trial. The interpolation is differentiable in the query points (the grid
 values are constants), so the optimiser's gradients are those of the
 piecewise-trilinear field. World frame, metres, float32.
 """
@@ -238,8 +237,10 @@ class BakedField(FeatureField):
                     break
             if len(left):  # placeholders for the points the exact field answers below
                 rows[left], origin[left], spacing[left] = 0, q[left], 1.0
-        out = _Lookup.apply(points, self.store, rows, origin, spacing)
         self.queries["exact"] += len(left)
+        if len(left) == len(q):  # nothing on a grid (and the store may still be empty): the exact field alone
+            return self.exact_field.query(points)
+        out = _Lookup.apply(points, self.store, rows, origin, spacing)
         if len(left):  # beyond the coarse box: the exact field, with its own gradient
             out = out.index_copy(0, left, self.exact_field.query(points[left]))
         return out
