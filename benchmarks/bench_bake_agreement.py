@@ -70,12 +70,12 @@ def variant_config(variant: str) -> BenchConfig:
     return apply_overrides(BenchConfig(), [f"fields.bake.enabled={'true' if variant == 'baked' else 'false'}"])
 
 
-def run(records: Path, shard: tuple[int, int], seeds: list[int], rows, methods) -> None:
+def run(records: Path, shard: tuple[int, int], seeds: list[int], rows, methods, variants=VARIANTS) -> None:
     done = set()
     if records.is_file():
         done = {(r["variant"], r["row"], r["method"], r["seed"]) for r in map(json.loads, records.read_text().splitlines())}
     exp = load_experiments()
-    jobs = [(v, r, m) for r in rows for m in methods for v in VARIANTS]
+    jobs = [(v, r, m) for r in rows for m in methods for v in variants]
     jobs = [j for k, j in enumerate(jobs) if k % shard[1] == shard[0]]
     records.parent.mkdir(parents=True, exist_ok=True)
     for variant, row_name, method in jobs:
@@ -151,6 +151,8 @@ def main(argv=None) -> None:
     parser.add_argument("--seeds", default="0-9")
     parser.add_argument("--rows", default=";".join(ROWS), help="row names separated by semicolons")
     parser.add_argument("--methods", default=",".join(METHODS))
+    parser.add_argument("--variants", default=",".join(VARIANTS),
+                        help="which of the three to run (e.g. only baked, after the baked path changed)")
     parser.add_argument("--summary", action="store_true", help="print the agreement table from the records and stop")
     args = parser.parse_args(argv)
     records = Path(args.records)
@@ -161,7 +163,10 @@ def main(argv=None) -> None:
     lo, _, hi = args.seeds.partition("-")
     seeds = list(range(int(lo), int(hi or lo) + 1))
     k, _, n = args.shard.partition("/")
-    run(records, (int(k), int(n)), seeds, args.rows.split(";"), args.methods.split(","))
+    unknown = sorted(set(args.variants.split(",")) - set(VARIANTS))
+    if unknown:
+        parser.error(f"unknown variant(s) {', '.join(unknown)}; allowed: {', '.join(VARIANTS)}")
+    run(records, (int(k), int(n)), seeds, args.rows.split(";"), args.methods.split(","), tuple(args.variants.split(",")))
     print(summary(records))
 
 

@@ -92,35 +92,61 @@ def test_the_baked_gradient_is_the_gradient_of_the_trilinear_field():
 def test_nodes_are_baked_only_where_queries_go():
     field = BakedField(_toy_field(), BakeConfig())
     assert sum(field.stats()["nodes"].values()) == 0
-    fine = field.levels[0]
+    fine = field.levels["finest"]
     centre = fine.origin + fine.spacing * (torch.floor((torch.tensor([0.05, 0.05, 0.05]) - fine.origin) / fine.spacing) + 0.5)
     with torch.no_grad():
         field.query(centre[None])
     stats = field.stats()
-    assert stats["nodes"] == {"fine": 8, "mid": 0, "coarse": 0} and stats["queries"]["fine"] == 1
+    assert stats["nodes"] == {"finest": 8, "fine": 0, "mid": 0, "coarse": 0} and stats["queries"]["finest"] == 1
     with torch.no_grad():  # elsewhere in the same cell: nothing new to bake
         field.query((centre + 0.3 * fine.spacing)[None])
-    assert field.stats()["nodes"]["fine"] == 8
+    assert field.stats()["nodes"]["finest"] == 8
 
 
 def test_each_query_is_answered_by_the_finest_level_that_holds_it_and_the_exact_field_beyond():
     exact = _toy_field()
     cfg = BakeConfig()
     field = BakedField(exact, cfg)
-    inside_fine = [0.05, 0.05, 0.05]
+    inside_finest = [0.05, 0.05, 0.05]
+    fine_only = [0.05, 0.05, 0.1 + cfg.finest_band_m + 2 * cfg.fine_spacing_m]
     mid_only = [0.05, 0.05, 0.1 + cfg.fine_band_m + 2 * cfg.mid_spacing_m]
     coarse_only = [0.05, 0.05, 0.1 + cfg.mid_band_m + 2 * cfg.coarse_spacing_m]
     beyond = [0.05, 0.05, 0.1 + cfg.margin_m + 0.1]
-    queries = torch.tensor([inside_fine, mid_only, coarse_only, beyond], requires_grad=True)
+    queries = torch.tensor([inside_finest, fine_only, mid_only, coarse_only, beyond], requires_grad=True)
     out = field.query(queries)
-    assert field.stats()["queries"] == {"fine": 1, "mid": 1, "coarse": 1, "exact": 1}
+    assert field.stats()["queries"] == {"finest": 1, "fine": 1, "mid": 1, "coarse": 1, "exact": 1}
     # beyond the coarse box the answer is the exact field's, value and gradient
-    far = queries[3:].detach().clone().requires_grad_(True)
+    far = queries[4:].detach().clone().requires_grad_(True)
     want = exact.query(far)
-    torch.testing.assert_close(out[3:], want)
-    out[3].sum().backward()
+    torch.testing.assert_close(out[4:], want)
+    out[4].sum().backward()
     want.sum().backward()
-    torch.testing.assert_close(queries.grad[3:], far.grad)
+    torch.testing.assert_close(queries.grad[4:], far.grad)
+
+
+def test_a_finest_band_of_zero_leaves_that_level_out():
+    field = BakedField(_toy_field(), BakeConfig(finest_band_m=0.0))
+    assert "finest" not in field.levels
+    with torch.no_grad():
+        field.query(torch.tensor([[0.05, 0.05, 0.05]]))
+    stats = field.stats()
+    assert stats["queries"]["finest"] == 0 and stats["queries"]["fine"] == 1 and stats["nodes"]["finest"] == 0
+
+
+def test_the_gradient_is_the_same_when_another_query_comes_between_forward_and_backward():
+    # backward reuses the forward's gathered corners only while no other gather has replaced them
+    queries = (torch.rand(300, 3, generator=torch.Generator().manual_seed(2)) * 0.12 - 0.01)
+    grads = []
+    for interleave in (False, True):
+        field = BakedField(_toy_field(), BakeConfig())
+        q = queries.clone().requires_grad_(True)
+        out = field.query(q)
+        if interleave:
+            with torch.no_grad():
+                field.query(queries.flip(0) + 0.003)
+        (out * torch.arange(1.0, 6.0)).sum().backward()
+        grads.append(q.grad)
+    torch.testing.assert_close(grads[0], grads[1])
 
 
 def test_queries_that_all_lie_beyond_the_grids_get_the_exact_field_before_anything_is_baked():
@@ -137,7 +163,8 @@ def test_queries_that_all_lie_beyond_the_grids_get_the_exact_field_before_anythi
 def test_a_query_at_a_grid_node_reads_the_exact_feature_there():
     exact = _toy_field()
     field = BakedField(exact, BakeConfig())
-    node = field.levels[0].node_positions(torch.tensor([field.levels[0].strides.sum().item() * 20]))
+    finest = field.levels["finest"]
+    node = finest.node_positions(torch.tensor([finest.strides.sum().item() * 20]))
     with torch.no_grad():
         torch.testing.assert_close(field.query(node), exact.query(node), atol=1e-6, rtol=1e-5)
 

@@ -4,12 +4,13 @@ While the hand moves, a trial's field is a fixed function of position (the
 scene and the trained networks do not change), so it can be sampled once and
 read cheaply, as voxel-grid feature fields do. :class:`BakedField` wraps any
 :class:`~naf_bench.fields.base.FeatureField` (every built-in kind and a
-plugin's alike) and answers a query from the finest of three grids whose
+plugin's alike) and answers a query from the finest of four grids whose
 band around the support holds it:
 
 ============  ==========================  ===========================================
 level         spacing (default)           covers
 ============  ==========================  ===========================================
+finest        2 mm                        cells within 1 cm of a support point
 fine          4 mm (the cloud's voxel)    cells within 3 cm of a support point
 mid           1 cm                        cells within 12 cm of a support point
 coarse        2 cm                        the support's box grown by 60 cm
@@ -35,7 +36,7 @@ import torch.nn.functional as F
 from naf_bench.fields.base import FeatureField
 from naf_bench.fields.config import BakeConfig
 
-LEVEL_NAMES = ("fine", "mid", "coarse")
+LEVEL_NAMES = ("finest", "fine", "mid", "coarse")
 """The grids of a baked field, finest first; queries beyond the coarse grid go to the exact field."""
 
 _CORNERS = torch.tensor([[dx, dy, dz] for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)], dtype=torch.long)
@@ -49,16 +50,26 @@ class _Store:
         self.values = torch.empty(0, dim, dtype=torch.float32, device=device)
         self.rows = 0
         self._gathered = torch.empty(0, dim, dtype=torch.float32, device=device)
+        self.gathers = 0
+        """Gathers so far: a gather's result is valid while this count has not moved on."""
 
-    def gather(self, rows: torch.Tensor) -> torch.Tensor:
-        """The features (Q, 8, C) of store rows (Q, 8), in a buffer reused from call to call: each step of the
-        optimiser would otherwise allocate, and fault in, megabytes. Valid until the next call."""
+    def gather(self, rows: torch.Tensor) -> tuple[torch.Tensor, int]:
+        """The features (Q, 8, C) of store rows (Q, 8), in a buffer reused from call to call (each step of the
+        optimiser would otherwise allocate, and fault in, megabytes), and the gather's number: the buffer holds
+        these features until the next gather (:meth:`still_holds`)."""
         n = rows.numel()
         if len(self._gathered) < n:
             self._gathered = self.values.new_empty(n, self.values.shape[1])
         out = self._gathered[:n]
         torch.index_select(self.values, 0, rows.reshape(-1).long(), out=out)
-        return out.view(rows.shape[0], 8, -1)
+        self.gathers += 1
+        return out.view(rows.shape[0], 8, -1), self.gathers
+
+    def still_holds(self, gather: int, rows: torch.Tensor) -> torch.Tensor | None:
+        """The corners of gather number ``gather`` of ``rows``, if no gather has replaced them since."""
+        if gather != self.gathers:
+            return None
+        return self._gathered[:rows.numel()].view(rows.shape[0], 8, -1)
 
     def append(self, features: torch.Tensor) -> torch.Tensor:
         """Store ``features`` (K, C); their rows (K,) int32."""
@@ -132,14 +143,16 @@ def _corner_weights(t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.
 
 class _Lookup(torch.autograd.Function):
     """Trilinear features from the store: forward gathers each point's 8 corner features and blends them;
-    backward needs only those corners again (the grid values are constants), a hand-written pass over them."""
+    backward needs only those corners again (the grid values are constants), a hand-written pass over them. In
+    the optimiser's loop no other query comes between a step's forward and backward, so backward reads the
+    forward's gather where it is still there (one random-access gather a step, not two)."""
 
     @staticmethod
     def forward(ctx, points, store, rows, origin, spacing):
         """``points`` (Q, 3); ``rows`` (Q, 8) store rows of their corners; ``origin`` (Q, 3) and ``spacing``
         (Q, 1) of each point's cell (its low corner and edge, m)."""
         weights, high, yz = _corner_weights((points.detach() - origin) / spacing)
-        corners = store.gather(rows)
+        corners, ctx.gather = store.gather(rows)
         out = weights[:, 0:1] * corners[:, 0]
         for k in range(1, 8):
             out.addcmul_(weights[:, k:k + 1], corners[:, k])
@@ -151,7 +164,9 @@ class _Lookup(torch.autograd.Function):
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad):
         high, yz, rows, spacing = ctx.saved_tensors
-        corners = ctx.store.gather(rows)  # gathered again: cheaper than keeping (Q, 8, C) per call alive
+        corners = ctx.store.still_holds(ctx.gather, rows)
+        if corners is None:  # another query came between: gather again (cheaper than keeping (Q, 8, C) per call)
+            corners, _ = ctx.store.gather(rows)
         g = torch.bmm(corners, grad[:, :, None])[:, :, 0]  # (Q, 8): dL/d(corner weight), corner k = 4 dx + 2 dy + dz; no (Q, 8, C) temporary
         low = 1.0 - high
         # d(weight)/dt along an axis is the product of the other two axes' weights, signed by the node's end
@@ -198,12 +213,17 @@ class BakedField(FeatureField):
         lo = np.asarray(exact.support_points, dtype=np.float64).min(0)
         hi = np.asarray(exact.support_points, dtype=np.float64).max(0)
         self.store = _Store(self.dim, self.device)
-        self.levels: list[_Grid] = []
-        for spacing, band in ((cfg.fine_spacing_m, cfg.fine_band_m), (cfg.mid_spacing_m, cfg.mid_band_m)):
-            origin, cells = _box(lo, hi, band + spacing, spacing)
-            self.levels.append(_Grid(origin, spacing, cells, _band_mask(support, origin, spacing, cells, band), self.device))
+        self.levels: dict[str, _Grid] = {}
+        """The grids by name (LEVEL_NAMES order, finest first); a band of 0 leaves its level out."""
+        bands = {"finest": (cfg.finest_spacing_m, cfg.finest_band_m), "fine": (cfg.fine_spacing_m, cfg.fine_band_m),
+                 "mid": (cfg.mid_spacing_m, cfg.mid_band_m)}
+        for name, (spacing, band) in bands.items():
+            if band > 0:
+                origin, cells = _box(lo, hi, band + spacing, spacing)
+                mask = _band_mask(support, origin, spacing, cells, band)
+                self.levels[name] = _Grid(origin, spacing, cells, mask, self.device)
         origin, cells = _box(lo, hi, cfg.margin_m, cfg.coarse_spacing_m)
-        self.levels.append(_Grid(origin, cfg.coarse_spacing_m, cells, None, self.device))
+        self.levels["coarse"] = _Grid(origin, cfg.coarse_spacing_m, cells, None, self.device)
         self.bake_s = 0.0
         """Seconds spent computing node features so far."""
         self.queries = {name: 0 for name in (*LEVEL_NAMES, "exact")}
@@ -224,7 +244,7 @@ class BakedField(FeatureField):
             origin = torch.empty_like(q)
             spacing = q.new_empty(len(q), 1)
             left = torch.arange(len(q), device=q.device)  # points no finer level has taken
-            for name, grid in zip(LEVEL_NAMES, self.levels):
+            for name, grid in self.levels.items():
                 cell, mine = grid.cell_of(q if len(left) == len(q) else q[left])
                 index, cell = left[mine], cell[mine]
                 left = left[~mine]
@@ -250,7 +270,7 @@ class BakedField(FeatureField):
 
     def stats(self) -> dict:
         """What baking did so far: nodes baked per level, seconds spent baking, query points per level."""
-        return {"nodes": {name: grid.baked for name, grid in zip(LEVEL_NAMES, self.levels)},
+        return {"nodes": {name: grid.baked if grid else 0 for name, grid in ((n, self.levels.get(n)) for n in LEVEL_NAMES)},
                 "bake_s": self.bake_s, "queries": dict(self.queries)}
 
 

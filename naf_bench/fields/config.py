@@ -147,17 +147,21 @@ class BakeConfig:
 
     During a trial the field is a fixed function of position (scene and networks do not change while the hand
     moves), so each grid node is computed once, the first time a query needs it, and every later query near it
-    is read from the grid. Three levels, finest first: a query takes the finest level whose band around the
+    is read from the grid. Four levels, finest first: a query takes the finest level whose band around the
     support holds it; outside the coarse box the exact field answers. The numbers come from the accuracy
     benchmark in docs/speed.md (``benchmarks/bench_bake_accuracy.py``).
     """
 
     enabled: bool = True
     """Answer the optimiser's queries from the baked grids (off: the exact field at every query)."""
+    finest_spacing_m: float = 0.002
+    """Node spacing of the finest grid (m): half the cloud's voxel, where the fields peak at their support points."""
+    finest_band_m: float = 0.01
+    """The finest grid covers the cells within this distance of a support point (m, per axis; 0: no finest grid)."""
     fine_spacing_m: float = 0.004
-    """Node spacing of the finest grid (m): the cloud's 4 mm voxel."""
+    """Node spacing of the fine grid (m): the cloud's 4 mm voxel."""
     fine_band_m: float = 0.03
-    """The finest grid covers the cells within this distance of a support point (m, per axis)."""
+    """The fine grid covers the cells within this distance of a support point (m, per axis)."""
     mid_spacing_m: float = 0.01
     """Node spacing of the middle grid (m)."""
     mid_band_m: float = 0.12
