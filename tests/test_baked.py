@@ -197,7 +197,7 @@ def _flat_energy_run(tolerance: float):
     hand = hand_model_for(cfg)
     init = initial_params(hand, np.zeros(3), cfg.optim, torch.Generator().manual_seed(0))
 
-    def energy(state):  # a bowl reached quickly: the palm towards the origin
+    def energy(state, step=None):  # a bowl reached quickly: the palm towards the origin
         total = (state.link_pos[:, 0] ** 2).sum(-1)
         return total, {"bowl": total}
 

@@ -94,9 +94,11 @@ def test_only_methods_that_use_ground_truth_are_handed_it(monkeypatch):
                               "features": type("P", (), {"points": np.zeros((1, 3))})()})()
     scene_field = stages.SceneField(featured, None, 0.0)
     for uses in (False, True):
-        ctx = type("C", (), {"method": Spy(uses), "hand": None, "demo_features": None, "cfg": None})()
+        ctx = type("C", (), {"method": Spy(uses), "hand": None, "demo_features": None, "cfg": None,
+                             "demo": type("D", (), {"grasp": "the demo grasp"})()})()
         assert stages.transfer(scene_field, ctx).result == "result"
-    assert seen == {False: {}, True: {"ground_truth": "the truth"}}
+    # every method gets the one-shot demo; only a ceiling also gets the truth
+    assert seen == {False: {"demo_grasp": "the demo grasp"}, True: {"demo_grasp": "the demo grasp", "ground_truth": "the truth"}}
 
 
 def test_oracle_run_end_to_end_on_a_same_object_row(tmp_path):

@@ -31,8 +31,7 @@ def _palms(hand, cfg, n=200, seed=0):
 
 
 def test_around_scene_start_puts_palms_20_to_30_cm_away_over_the_arms_half_facing_the_cloud(hand):
-    cfg = OptimConfig()
-    assert cfg.init == "around_scene"
+    cfg = OptimConfig(init="around_scene")
     pos, rot = _palms(hand, cfg)
     offset = pos - CENTRE
     distance = np.linalg.norm(offset, axis=1)
@@ -47,6 +46,61 @@ def test_around_scene_start_puts_palms_20_to_30_cm_away_over_the_arms_half_facin
     aim = np.degrees(np.arccos(np.clip((normal * to_centre).sum(1), -1, 1)))
     assert aim.max() <= cfg.init_aim_cone_deg + 0.5
     assert aim.mean() > 5.0  # aimed within a cone, not exactly
+
+
+def test_the_default_start_is_the_released_optimisers_palm_down_start_above_the_cloud(hand):
+    cfg = OptimConfig()
+    assert cfg.init == "above"
+    top = 0.11
+    params = initial_params(hand, CENTRE, cfg, torch.Generator().manual_seed(0), n=400, top_z=top)
+    pos, rot, _ = (t.double().numpy() for t in hand.unpack(params))
+    height = pos[:, 2] - top
+    assert height.min() >= cfg.init_height_min_m - 1e-5 and height.max() <= cfg.init_height_max_m + 1e-5
+    assert np.abs(pos[:, :2] - CENTRE[:2]).max() <= cfg.init_square_m / 2 + 1e-5
+    assert np.abs(pos[:, :2] - CENTRE[:2]).max() > 0.4 * cfg.init_square_m  # the whole square is used
+    np.testing.assert_allclose(-rot[:, :, 1], np.tile([0.0, 0.0, -1.0], (400, 1)), atol=1e-5)  # palm straight down
+    heading = np.degrees(np.arctan2(rot[:, 1, 2], rot[:, 0, 2]))  # where the fingers point, about the vertical
+    assert np.histogram(heading, bins=8, range=(-180, 180))[0].min() > 20  # free heading: every octant
+
+
+def test_the_reference_search_settings_are_the_released_optimisers():
+    # SparseDFF's released optimiser (optimize/alignment.py and its config.yaml): 10 hands, 300 iterations, Adam
+    # 1e-2 on a cosine schedule, palms 20-30 cm above the cloud over a 20 cm square, a tilt prior of 0.1 per radian
+    # beyond 24 deg of roll and 30 deg of pitch, query points jittered by 1 mm halved every step
+    cfg = OptimConfig()
+    assert (cfg.restarts, cfg.steps, cfg.lr, cfg.search) == (10, 300, 0.01, "standard")
+    assert (cfg.init_height_min_m, cfg.init_height_max_m, cfg.init_square_m) == (0.20, 0.30, 0.20)
+    assert (cfg.w_tilt, cfg.tilt_free_roll_deg, cfg.tilt_free_pitch_deg, cfg.query_jitter_m) == (0.1, 24.0, 30.0, 0.001)
+
+
+def _rotation(axis, deg):
+    """A palm-down hand (palm -y along world -z, fingers +z along world +x) turned by ``deg`` about world ``axis``."""
+    from scipy.spatial.transform import Rotation
+
+    palm_down = np.stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]], axis=1)  # columns: hand x, y, z
+    return torch.as_tensor(Rotation.from_rotvec(np.radians(deg) * np.asarray(axis, float)).as_matrix() @ palm_down)[None]
+
+
+@pytest.mark.parametrize("axis, deg, want_roll, want_pitch", [
+    ([0, 0, 1], 70.0, 0.0, 0.0), ([1, 0, 0], 40.0, 40.0, 0.0), ([0, 1, 0], -35.0, 0.0, 35.0)],
+    ids=["heading-only", "roll-about-fingers", "pitch-fingers-up"])
+def test_palm_roll_and_pitch_are_measured_from_palm_down(axis, deg, want_roll, want_pitch):
+    from naf_bench.optim.transfer import palm_roll_pitch, tilt_prior
+
+    rot = _rotation(axis, deg)
+    roll, pitch = palm_roll_pitch(rot)
+    assert abs(abs(math.degrees(float(roll))) - want_roll) < 1e-6 and abs(abs(math.degrees(float(pitch))) - want_pitch) < 1e-6
+    cfg = OptimConfig()
+    want = max(want_roll - cfg.tilt_free_roll_deg, 0.0) + max(want_pitch - cfg.tilt_free_pitch_deg, 0.0)
+    assert float(tilt_prior(rot, cfg)) == pytest.approx(math.radians(want), abs=1e-9)
+
+
+def test_the_thorough_search_runs_its_own_restarts_and_steps():
+    cfg = OptimConfig(search="thorough")
+    assert (cfg.search_restarts, cfg.search_steps) == (cfg.thorough_restarts, cfg.thorough_steps)
+    assert (OptimConfig().search_restarts, OptimConfig().search_steps) == (10, 300)
+    with pytest.raises(NafBenchError, match="optim.search must be one of standard, thorough"):
+        OptimConfig(search="exhaustive")
 
 
 def test_cone_start_keeps_the_narrow_start_of_demo_synthesis(hand):
@@ -104,3 +158,18 @@ def test_normalised_feature_term_makes_the_optimisation_blind_to_the_backbones_f
     raw = transfer_grasp(hand, field, target, pts, dataclasses.replace(cfg, normalise_feature_term=False),
                          torch.Generator().manual_seed(0))
     assert raw.feature_scale == 1.0
+
+
+def test_the_tilt_prior_centred_on_the_demo_costs_nothing_at_the_demos_tilt_whatever_the_heading():
+    from naf_bench.optim.transfer import palm_roll_pitch, tilt_prior
+
+    cfg = OptimConfig()
+    demo = _rotation([1, 0, 0], 60.0)  # a palm rolled 60 deg onto its side
+    centre = tuple(float(a[0]) for a in palm_roll_pitch(demo))
+    from scipy.spatial.transform import Rotation
+
+    turned = torch.as_tensor(Rotation.from_rotvec([0.0, 0.0, np.radians(110.0)]).as_matrix() @ demo[0].numpy())[None]
+    assert float(tilt_prior(turned, cfg, centre)) == pytest.approx(0.0, abs=1e-9)
+    assert float(tilt_prior(turned, cfg)) == pytest.approx(math.radians(60.0 - cfg.tilt_free_roll_deg), abs=1e-6)
+    with pytest.raises(NafBenchError, match="optim.tilt_centre must be one of demo, palm_down"):
+        OptimConfig(tilt_centre="sideways")

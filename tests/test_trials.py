@@ -84,7 +84,8 @@ def test_tiny_end_to_end_trial_reaches_a_lift_outcome(seed0_records, tiny_config
     scene = scene_for(ROW.test, 0, tiny_config.world)
     target = scene.objects[scene.object_index(scene.target) - 1] if scene.target else None
     nearest = min(np.linalg.norm(grasp["position"] - np.asarray(o.pos)) for o in ([target] if target else scene.objects))
-    assert nearest < 0.3, f"palm {nearest:.2f} m from the target"
+    # 4 steps barely move it from its start: 20-30 cm above the cloud's top, over a 20 cm square around its centre
+    assert nearest < 0.5, f"palm {nearest:.2f} m from the target"
     assert len(record["optimisation"]["restart_energies"]) == tiny_config.optim.restarts
     assert record["scene_points"] > 0
     # every stage was timed

@@ -157,8 +157,13 @@ def _synthesised_candidates(hand, surface, syn_cfg: SynthesisConfig, generator: 
         optimised = synthesise_candidates(hand, surface, syn_cfg, generator)
         log(f"  round {round_index + 1}: optimised {len(optimised)} hands in {time.perf_counter() - t0:.1f} s")
         for k, cand in enumerate(optimised[: syn_cfg.candidates_per_round]):
+            tilt = float(np.degrees(np.arccos(np.clip(cand.rotation[2, 1], -1.0, 1.0))))
+            if tilt > syn_cfg.max_palm_tilt_deg + 0.5:  # a top grasp only (half a degree for rounding)
+                log(f"    round {round_index + 1} candidate {k + 1}: palm tilted {tilt:.0f} deg > {syn_cfg.max_palm_tilt_deg:.0f}, skipped")
+                continue
             yield Candidate(Grasp(cand.position, cand.rotation, cand.joints),
-                            {"round": round_index + 1, "candidate": k + 1, "energy": cand.energy, "terms": cand.terms})
+                            {"round": round_index + 1, "candidate": k + 1, "energy": cand.energy, "terms": cand.terms,
+                             "palm_tilt_deg": tilt})
 
 
 def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None] = print) -> tuple[dict | None, LiftTest]:

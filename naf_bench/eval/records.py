@@ -192,6 +192,8 @@ class TrialRecord:
     lift: LiftResult | None = None
     """None for a lift-free record (the ablation)."""
     ablation: AblationSetting | None = None
+    field_minimum: dict | None = None
+    """The field-minimum diagnostic (:mod:`naf_bench.eval.field_minimum`), when ``optim.field_minimum`` is on."""
 
     def to_dict(self) -> dict:
         """The JSON form (numpy arrays are written as lists by :func:`write_record`)."""
@@ -212,6 +214,8 @@ class TrialRecord:
         }
         if self.ablation is not None:
             out["ablation"] = dataclasses.asdict(self.ablation)
+        if self.field_minimum is not None:
+            out["field_minimum"] = self.field_minimum
         if self.lift is not None:
             r = self.lift
             out.update({"outcome": r.outcome, "success": r.success, "lift_success": r.lift_success,

@@ -191,7 +191,7 @@ def transfer(scene_field: SceneField, ctx: RowContext) -> TransferredGrasp:
     generator = torch.Generator().manual_seed(int(featured.sensed.request.seed))
     truth = {"ground_truth": ground_truth(featured.sensed, ctx)} if getattr(ctx.method, "uses_ground_truth", False) else {}
     result = ctx.method.transfer(ctx.hand, scene_field.field, ctx.demo_features, featured.features.points, ctx.cfg, generator,
-                                 **truth)
+                                 demo_grasp=ctx.demo.grasp, **truth)
     return TransferredGrasp(result, time.perf_counter() - t0)
 
 

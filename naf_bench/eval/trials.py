@@ -19,6 +19,7 @@ or repeating a trial.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 from typing import Callable
@@ -74,7 +75,13 @@ def run_trial(ctx: RowContext, seed: int, record_mcap: Path | None = None) -> Tr
     selected = stages.select(transferred, sensed, ctx)
     distance = target_part_distance(ctx.hand, ctx.demo.target_parts, featured, selected.result)
     lifted = stages.lift(selected, sensed, record_mcap)
-    return stages.record(ctx, featured, scene_field, transferred, distance, selected, lifted)
+    record = stages.record(ctx, featured, scene_field, transferred, distance, selected, lifted)
+    # after the record, so its field statistics and timings are the method's own; a ceiling has no field minimum
+    if ctx.cfg.optim.field_minimum and not ctx.method.uses_ground_truth:
+        from naf_bench.eval.field_minimum import field_minimum
+
+        record = dataclasses.replace(record, field_minimum=field_minimum(scene_field, sensed, ctx, selected.result))
+    return record
 
 
 def sense(task_name: str, seed: int, cfg: BenchConfig, backbone):

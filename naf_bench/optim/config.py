@@ -6,8 +6,12 @@ from dataclasses import dataclass
 
 from naf_bench.errors import NafBenchError
 
-INIT_MODES = ("around_scene", "cone")
+INIT_MODES = ("above", "around_scene", "cone")
 """Values of ``OptimConfig.init``."""
+SEARCHES = ("standard", "thorough")
+"""Values of ``OptimConfig.search``."""
+TILT_CENTRES = ("demo", "palm_down")
+"""Values of ``OptimConfig.tilt_centre``."""
 
 
 @dataclass(frozen=True)
@@ -15,9 +19,16 @@ class OptimConfig:
     """Grasp-transfer optimisation (paper Eq. 6-7; SparseDFF's public code for the schedule)."""
 
     restarts: int = 10
-    """Random initialisations optimised in parallel (SparseDFF: 10)."""
+    """Random initialisations optimised in parallel (SparseDFF's released optimiser: 10 hands)."""
     steps: int = 300
-    """Adam steps."""
+    """Adam steps (SparseDFF's released optimiser: 300 iterations)."""
+    search: str = "standard"
+    """"standard": ``restarts`` hands for ``steps`` steps; "thorough": ``thorough_restarts`` for ``thorough_steps``, a
+    diagnostic of how much of a failure is the search's (not a method: it costs several trials' time)."""
+    thorough_restarts: int = 40
+    """Hands of the "thorough" search."""
+    thorough_steps: int = 600
+    """Adam steps of the "thorough" search (300 steps do not finish turning a palm 40-90 deg, docs/transfer.md)."""
     lr: float = 0.01
     """Adam learning rate at the start of the cosine schedule."""
     early_stop_tolerance: float = 3e-4
@@ -38,11 +49,40 @@ class OptimConfig:
     what two unrelated scene points differ by. E_feat is then about 1 for an unrelated match whatever the backbone
     (unit-length 48-d features give about 0.15 raw, so the fixed physics weights would outweigh the features); off:
     the raw mean L1 of SparseDFF's code."""
-    init: str = "around_scene"
-    """Where the restarts start: "around_scene" (the paper's random initialisation: palms ``init_distance_min_m`` to
-    ``init_distance_max_m`` from the cloud's centre, anywhere over the arm's half of the table, palm towards the
-    cloud within ``init_aim_cone_deg``) or "cone" (within ``init_cone_deg`` of one approach, ``init_distance_m``
-    away: the narrow start demo synthesis uses)."""
+    init: str = "above"
+    """Where the restarts start: "above" (SparseDFF's released optimiser: palm facing straight down,
+    ``init_height_min_m`` to ``init_height_max_m`` above the cloud's highest point, over a square of
+    ``init_square_m`` centred on the cloud, heading within ``init_yaw_deg``), "around_scene" (the second edition's
+    start: palms ``init_distance_min_m`` to ``init_distance_max_m`` from the cloud's centre, anywhere over the arm's
+    half of the table, palm towards the cloud within ``init_aim_cone_deg``) or "cone" (within ``init_cone_deg`` of
+    one approach, ``init_distance_m`` away: the narrow start demo synthesis uses)."""
+    init_height_min_m: float = 0.20
+    """Least height of an initial palm above the cloud's highest point, "above" (m; SparseDFF: 20 cm)."""
+    init_height_max_m: float = 0.30
+    """Greatest height of an initial palm above the cloud's highest point, "above" (m; SparseDFF: 30 cm)."""
+    init_square_m: float = 0.20
+    """Side of the square, centred on the cloud's centre, over which initial palms are spread in x and y, "above"
+    (m; SparseDFF: a 20 cm square, at fixed coordinates of their table)."""
+    init_yaw_deg: float = 180.0
+    """Initial heading about the vertical within +- this of "forearm towards the arm", "above" (degrees; 180: free,
+    since the scenes turn the target about the vertical; SparseDFF fixes it, its objects are placed by hand)."""
+    w_tilt: float = 0.1
+    """Weight of the tilt prior, per radian of palm roll beyond ``tilt_free_roll_deg`` and of pitch beyond
+    ``tilt_free_pitch_deg`` from palm-down (SparseDFF's released optimiser: 0.1; 0: no prior, as the paper's
+    Eq. 7). Roll turns the palm about the finger direction, pitch tips the fingers up or down."""
+    tilt_centre: str = "demo"
+    """What the tilt prior measures roll and pitch from: "demo" (the demo palm's own roll and pitch from palm-down,
+    which turning the scene about the vertical does not change; a departure from the released optimiser, for demos
+    that do not come from the top) or "palm_down" (SparseDFF as released, its demos all top grasps). The two agree
+    for a palm-down demo."""
+    tilt_free_roll_deg: float = 24.0
+    """Palm roll from palm-down that costs nothing (degrees; SparseDFF: 24)."""
+    tilt_free_pitch_deg: float = 30.0
+    """Palm pitch from palm-down that costs nothing (degrees; SparseDFF: 30)."""
+    query_jitter_m: float = 0.001
+    """Standard deviation of the noise added to the query points in the feature term at the first step (m), halved
+    at every step after it (SparseDFF's released optimiser: 1 mm, halved each step; 0: none). Drawn from the
+    trial's generator."""
     init_distance_min_m: float = 0.20
     """Least distance of an initial palm from the cloud's centre, "around_scene" (m)."""
     init_distance_max_m: float = 0.30
@@ -86,10 +126,31 @@ class OptimConfig:
     """Execute the lowest-energy restart whose grasp, pre-grasp and lift poses the arm reaches without touching the
     table, floor or pedestal (the lift test's own IK; no object geometry is used), instead of simply the lowest-energy
     one. Not in the paper, whose energy knows nothing of the arm; applied to every method alike."""
+    field_minimum: bool = False
+    """Also run each trial's optimisation once from the ground-truth grasp and lift-test its end (the record's
+    ``field_minimum``, :mod:`naf_bench.eval.field_minimum`): a diagnostic of whether the field or the search failed.
+    It reads ground truth, but nothing of it reaches the method's own grasp."""
+
+    @property
+    def search_restarts(self) -> int:
+        """Hands the chosen ``search`` optimises."""
+        return self.thorough_restarts if self.search == "thorough" else self.restarts
+
+    @property
+    def search_steps(self) -> int:
+        """Adam steps of the chosen ``search``."""
+        return self.thorough_steps if self.search == "thorough" else self.steps
 
     def __post_init__(self):
         if self.init not in INIT_MODES:
             raise NafBenchError(f"optim.init must be one of {', '.join(INIT_MODES)}, got {self.init!r}")
+        if self.tilt_centre not in TILT_CENTRES:
+            raise NafBenchError(f"optim.tilt_centre must be one of {', '.join(TILT_CENTRES)}, got {self.tilt_centre!r}")
+        if self.search not in SEARCHES:
+            raise NafBenchError(f"optim.search must be one of {', '.join(SEARCHES)}, got {self.search!r}")
+        if not 0 < self.init_height_min_m <= self.init_height_max_m:
+            raise NafBenchError("optim.init_height_min_m and init_height_max_m must satisfy 0 < min <= max, got "
+                                f"{self.init_height_min_m} and {self.init_height_max_m}")
         if not 0 < self.init_distance_min_m <= self.init_distance_max_m:
             raise NafBenchError("optim.init_distance_min_m and init_distance_max_m must satisfy 0 < min <= max, got "
                                 f"{self.init_distance_min_m} and {self.init_distance_max_m}")
@@ -147,9 +208,15 @@ class SynthesisConfig:
     """Hand query points should stay this far above the table top (m)."""
     init_distance_m: float = 0.12
     """Initial palm distance from the target part's centre (m)."""
-    init_cone_deg: float = 40.0
-    """Initial approach directions within this angle of the preferred one (degrees)."""
-    init_elevation_deg: float = 65.0
-    """Elevation of the preferred approach, which comes from -x (degrees)."""
+    init_cone_deg: float = 25.0
+    """Initial approach directions within this angle of the preferred one (degrees; inside ``max_palm_tilt_deg``)."""
+    init_elevation_deg: float = 90.0
+    """Elevation of the preferred approach, which comes from -x (degrees; 90: from straight above, a top grasp)."""
+    max_palm_tilt_deg: float = 30.0
+    """Largest angle of the palm normal from straight down (degrees): the paper's grasps come from the top (its
+    appendix turns the toys about the vertical only "so that the dexterous hand can grasp it from the top"). Held by
+    the ``tilt`` energy term and by skipping candidates beyond it; 180 lets any tilt through."""
+    w_tilt: float = 1.0
+    """Weight of the tilt term: radians of palm tilt beyond ``max_palm_tilt_deg``."""
     object_points: int = 3000
     """Object surface points used for the penetration energy."""

@@ -19,11 +19,14 @@ Energy of a hand (all terms (B,), m unless noted):
   turns smoothly as a contact slides. Unit pushes along those normals cancel
   only when the fingers oppose the thumb and palm across the part: without
   this term most synthesised hands touch the part from one side and drop it;
+- ``tilt`` (rad): how far the palm normal tilts beyond ``max_palm_tilt_deg``
+  from straight down (the paper's grasps come from the top);
 - ``spen`` and ``pose``: as in the transfer optimiser.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,6 +78,11 @@ class SynthesisSurface:
         return SynthesisSurface(part_points, part_normals, np.concatenate(object_points))
 
 
+def palm_tilt(rotation: torch.Tensor) -> torch.Tensor:
+    """Angle (rad, (B,)) between the palm normal (palm -y) of palms ``rotation`` (B, 3, 3) and straight down."""
+    return torch.acos(rotation[..., 2, 1].clamp(-1.0 + 1e-7, 1.0 - 1e-7))
+
+
 def _link_index(name: str) -> int:
     return HAND_LINKS.index(name)
 
@@ -96,7 +104,7 @@ def geometric_energy(hand: HandModel, part_points: torch.Tensor, object_points: 
     tip_masks = [hand.query_link == _link_index(link) for link in DISTAL_LINKS]
     palm_mask = hand.query_link == _link_index(HAND_ROOT_BODY)
 
-    def energy(state: HandState):
+    def energy(state: HandState, step: int | None = None):
         q = hand.query_points(state)  # (B, Q, 3)
         tips = torch.stack([q[:, m].mean(dim=1) for m in tip_masks], dim=1)  # (B, 5, 3)
         palm = q[:, palm_mask].mean(dim=1, keepdim=True)  # (B, 1, 3)
@@ -105,8 +113,9 @@ def geometric_energy(hand: HandModel, part_points: torch.Tensor, object_points: 
         terms = physics_terms(hand, state, object_points, opt_cfg)
         terms["contact"] = d_tips + 0.5 * d_palm
         terms["table"] = (table_z + cfg.table_clearance_m - q[..., 2]).clamp_min(0.0).sum(-1)
+        terms["tilt"] = (palm_tilt(state.root_rot) - math.radians(cfg.max_palm_tilt_deg)).clamp_min(0.0)
         total = (cfg.w_contact * terms["contact"] + cfg.w_pen * terms["pen"] + cfg.w_table * terms["table"]
-                 + cfg.w_spen * terms["spen"] + cfg.w_pose * terms["pose"])
+                 + cfg.w_spen * terms["spen"] + cfg.w_pose * terms["pose"] + cfg.w_tilt * terms["tilt"])
         if part_normals is not None:
             normals = soft_normals(torch.cat([tips, palm], dim=1), part_points, part_normals, cfg.closure_softness_m)
             terms["closure"] = normals.sum(dim=1).norm(dim=-1)

@@ -128,10 +128,20 @@ def sample_half_dome(n: int, min_elevation_deg: float, half_azimuth_deg: float, 
     return torch.stack([cos_e * torch.cos(azimuth), cos_e * torch.sin(azimuth), sin_e], dim=1)
 
 
-def initial_params(hand: HandModel, centre: np.ndarray, cfg: OptimConfig, generator: torch.Generator, n: int | None = None) -> torch.Tensor:
-    """(n, 31) initial parameters around ``centre`` (world, m), by ``cfg.init``; see the module docstring."""
-    n = cfg.restarts if n is None else n
-    if cfg.init == "around_scene":
+def initial_params(hand: HandModel, centre: np.ndarray, cfg: OptimConfig, generator: torch.Generator, n: int | None = None,
+                   top_z: float | None = None) -> torch.Tensor:
+    """(n, 31) initial parameters around ``centre`` (world, m), by ``cfg.init``; see the module docstring. ``top_z``:
+    the cloud's highest point (m), which "above" starts over (default: the centre's height)."""
+    n = cfg.search_restarts if n is None else n
+    if cfg.init == "above":
+        # palm straight down over the cloud; the "roll" about the palm normal drawn below is then the heading
+        facing = torch.tensor([[0.0, 0.0, 1.0]], dtype=torch.float64).expand(n, -1)
+        top = float(centre[2]) if top_z is None else float(top_z)
+        xy = (torch.rand(n, 2, generator=generator, dtype=torch.float64) - 0.5) * cfg.init_square_m
+        height = cfg.init_height_min_m + (cfg.init_height_max_m - cfg.init_height_min_m) * torch.rand(
+            n, 1, generator=generator, dtype=torch.float64)
+        offsets = torch.cat([xy, top - float(centre[2]) + height], dim=1)
+    elif cfg.init == "around_scene":
         where = sample_half_dome(n, cfg.init_min_elevation_deg, cfg.init_half_azimuth_deg, generator)
         distance = cfg.init_distance_min_m + (cfg.init_distance_max_m - cfg.init_distance_min_m) * torch.rand(
             n, 1, generator=generator, dtype=torch.float64)
@@ -143,7 +153,8 @@ def initial_params(hand: HandModel, centre: np.ndarray, cfg: OptimConfig, genera
         offsets = cfg.init_distance_m * facing
     # the forearm starts pointing back up towards the arm (the table is not in the cloud, so nothing in the
     # energy keeps an arm-mounted hand's forearm out of it); the roll varies within +-init_roll_deg
-    roll = (2 * torch.rand(n, generator=generator, dtype=torch.float64) - 1) * math.radians(cfg.init_roll_deg)
+    spread = cfg.init_yaw_deg if cfg.init == "above" else cfg.init_roll_deg
+    roll = (2 * torch.rand(n, generator=generator, dtype=torch.float64) - 1) * math.radians(spread)
     rot = _rotation_facing(facing, roll, preferred_approach(cfg.init_forearm_elevation_deg))
     pos = torch.as_tensor(np.asarray(centre, dtype=np.float64))[None] + offsets
     lo, hi = hand.lower.double(), hand.upper.double()
@@ -165,6 +176,25 @@ def physics_terms(hand: HandModel, state: HandState, scene_points: torch.Tensor 
     }
 
 
+def palm_roll_pitch(rotation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Roll and pitch (rad, (B,) each) of palms ``rotation`` (B, 3, 3) from palm-down: roll turns the palm normal
+    (palm -y) about the finger direction (palm +z), pitch tips the fingers above (+) or below (-) the horizontal.
+    Both are 0 for a palm facing straight down, whatever its heading."""
+    normal, fingers, side = -rotation[..., 1], rotation[..., 2], rotation[..., 0]
+    pitch = torch.asin(fingers[..., 2].clamp(-1.0, 1.0))
+    roll = torch.atan2(side[..., 2], -normal[..., 2])
+    return roll, pitch
+
+
+def tilt_prior(rotation: torch.Tensor, cfg: OptimConfig, centre: tuple[float, float] = (0.0, 0.0)) -> torch.Tensor:
+    """The tilt prior (B,): radians of roll beyond ``tilt_free_roll_deg`` plus of pitch beyond ``tilt_free_pitch_deg``
+    from ``centre`` (roll, pitch, rad; :func:`palm_roll_pitch`; SparseDFF's released optimiser has (0, 0))."""
+    roll, pitch = palm_roll_pitch(rotation)
+    d_roll = torch.remainder(roll - centre[0] + math.pi, 2 * math.pi) - math.pi  # roll wraps at +-180 deg
+    return ((d_roll.abs() - math.radians(cfg.tilt_free_roll_deg)).clamp_min(0.0)
+            + ((pitch - centre[1]).abs() - math.radians(cfg.tilt_free_pitch_deg)).clamp_min(0.0))
+
+
 def subsample(points: np.ndarray, n: int) -> np.ndarray:
     """A deterministic, evenly spread subsample of at most ``n`` points (every k-th)."""
     if len(points) <= n:
@@ -172,8 +202,8 @@ def subsample(points: np.ndarray, n: int) -> np.ndarray:
     return points[np.linspace(0, len(points) - 1, n).astype(np.int64)]
 
 
-EnergyFn = Callable[[HandState], tuple[torch.Tensor, dict[str, torch.Tensor]]]
-"""hand state -> (total energy (B,), named terms (B,) each)."""
+EnergyFn = Callable[[HandState, "int | None"], tuple[torch.Tensor, dict[str, torch.Tensor]]]
+"""(hand state, Adam step, None at the final evaluation) -> (total energy (B,), named terms (B,) each)."""
 
 
 def optimise_hands(hand: HandModel, init: torch.Tensor, energy_fn: EnergyFn, cfg: OptimConfig) -> OptimResult:
@@ -183,15 +213,16 @@ def optimise_hands(hand: HandModel, init: torch.Tensor, energy_fn: EnergyFn, cfg
     pose = init[:, :9].clone().detach().requires_grad_(True)
     raw_joints = init[:, 9:].clone().detach().requires_grad_(True)
     opt = torch.optim.Adam([{"params": [pose], "lr": cfg.lr}, {"params": [raw_joints], "lr": cfg.lr * cfg.joint_lr_scale}])
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(cfg.steps, 1))
+    steps = cfg.search_steps
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(steps, 1))
     trajectory, history = [], []
     window = max(1, int(cfg.early_stop_window))
     recent: list[torch.Tensor] = []  # total energies of the last ``window`` + 1 steps, for the early stop
     steps_run = 0
-    for step in range(cfg.steps):
+    for step in range(steps):
         opt.zero_grad(set_to_none=True)
         params = torch.cat([pose, raw_joints], dim=1)
-        total, _ = energy_fn(hand.forward(params))
+        total, _ = energy_fn(hand.forward(params), step)
         if step % cfg.trajectory_every == 0:
             trajectory.append(params.detach().cpu().numpy().copy())
             history.append(total.detach().cpu().tolist())
@@ -209,7 +240,7 @@ def optimise_hands(hand: HandModel, init: torch.Tensor, energy_fn: EnergyFn, cfg
     params = torch.cat([pose, raw_joints], dim=1).detach()
     with torch.no_grad():
         state = hand.forward(params)
-        total, terms = energy_fn(state)
+        total, terms = energy_fn(state, None)
         total = torch.nan_to_num(total, nan=float("inf"))
     trajectory.append(params.detach().cpu().numpy().copy())
     history.append(total.cpu().tolist())
@@ -285,7 +316,7 @@ def feature_scale(field_fn: FieldFn, points: np.ndarray, pairs: int = 512) -> fl
 
 def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Tensor, scene_points: np.ndarray,
                    cfg: OptimConfig, generator: torch.Generator, support_points: np.ndarray | None = None,
-                   start: torch.Tensor | None = None) -> OptimResult:
+                   start: torch.Tensor | None = None, demo_rotation: np.ndarray | None = None) -> OptimResult:
     """Optimise hands in a test scene so their query-point features match the demo's (paper Eq. 6-7).
 
     ``field_fn``: the test scene's feature field; ``target_features``: (1, Q, C)
@@ -293,26 +324,41 @@ def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Te
     ``support_points``: the points the field reads (default: its ``support_points``, else ``scene_points``), where
     :func:`feature_scale` measures the field's scale when ``cfg.normalise_feature_term``; ``start``: hand
     parameters (B, 31) to start from instead of ``cfg.restarts`` random ones (diagnostics: with ``cfg.steps`` 0 the
-    result is the energy of those hands).
+    result is the energy of those hands); ``demo_rotation``: the demo palm's rotation (3, 3, world), whose roll and
+    pitch centre the tilt prior when ``cfg.tilt_centre`` is "demo" (without it: palm-down).
     """
     pen = subsample(np.asarray(scene_points, dtype=np.float32), cfg.pen_points)
     if cfg.table_in_pen:
         pen = np.concatenate([pen, table_points(np.asarray(scene_points), cfg)])
     pen_pts = PointBlocks(torch.as_tensor(pen, dtype=hand.dtype, device=hand.device))  # fixed for the whole run
     centre = np.asarray(scene_points, dtype=np.float64).mean(axis=0)
-    init = initial_params(hand, centre, cfg, generator) if start is None else start.to(hand.dtype)
+    top_z = float(np.asarray(scene_points, dtype=np.float64)[:, 2].max())
+    init = initial_params(hand, centre, cfg, generator, top_z=top_z) if start is None else start.to(hand.dtype)
     target = target_features.to(hand.dtype)
     if support_points is None:  # a FeatureField says which points it reads; a bare function gets the cloud
         support_points = getattr(field_fn, "support_points", scene_points)
     # the scale is the field's own, so a baked field (naf_bench.fields.baked) is measured through its exact one
     scale = feature_scale(getattr(field_fn, "exact_field", field_fn), support_points) if cfg.normalise_feature_term else 1.0
 
-    def energy(state: HandState):
-        feats = field_fn(hand.query_points(state))
+    centre = (0.0, 0.0)
+    if cfg.tilt_centre == "demo" and demo_rotation is not None:
+        roll, pitch = palm_roll_pitch(torch.as_tensor(np.asarray(demo_rotation, dtype=np.float64))[None])
+        centre = (float(roll[0]), float(pitch[0]))
+
+    def energy(state: HandState, step: int | None):
+        points = hand.query_points(state)
+        if step is not None and cfg.query_jitter_m > 0:  # SparseDFF's jitter, halved every step
+            sigma = cfg.query_jitter_m * 0.5 ** step
+            if sigma > 1e-9:
+                points = points + sigma * torch.randn(points.shape, generator=generator, dtype=points.dtype)
+        feats = field_fn(points)
         e_feat = (feats - target).abs().mean(dim=(-1, -2)) / scale
         terms = physics_terms(hand, state, pen_pts, cfg)
         terms["feature"] = e_feat
         total = e_feat + cfg.w_pen * terms["pen"] + cfg.w_spen * terms["spen"] + cfg.w_pose * terms["pose"]
+        if cfg.w_tilt > 0:
+            terms["tilt"] = tilt_prior(state.root_rot, cfg, centre)
+            total = total + cfg.w_tilt * terms["tilt"]
         return total, terms
 
     return dataclasses.replace(optimise_hands(hand, init, energy, cfg), feature_scale=scale)

@@ -1,0 +1,56 @@
+"""The field-minimum diagnostic: the trial's optimisation restarted from the ground-truth grasp, lift-tested."""
+
+import numpy as np
+import pytest
+
+from naf_bench.config import BenchConfig, apply_overrides
+from naf_bench.eval.experiments import Row, SceneRef
+from naf_bench.lift.protocol import OUTCOMES
+
+# the tiny same-object row of test_trials: demo and test grasp the same primitives scene's cylinder
+ROW = Row("test/primitives", "scene", (SceneRef("primitives", 1),), "primitives_cylinder", "primitives", (0, 1), {})
+
+
+@pytest.fixture(scope="module")
+def dff_context(tmp_path_factory):
+    from naf_bench.eval.trials import prepare_row
+
+    cfg = apply_overrides(BenchConfig(), ["optim.steps=4", "optim.restarts=2", "optim.field_minimum=true",
+                                          f"fields.cache_dir={tmp_path_factory.mktemp('cache')}"])
+    return prepare_row(ROW, "dff", cfg)
+
+
+def test_the_diagnostic_is_off_by_default():
+    assert BenchConfig().optim.field_minimum is False
+
+
+def test_a_trial_with_the_diagnostic_records_a_lift_tested_descent_from_the_moved_demo(dff_context):
+    from naf_bench.eval.trials import run_trial
+
+    record = run_trial(dff_context, 0).to_dict()
+    fm = record["field_minimum"]
+    assert fm["start"] == "moved_demo" and fm["outcome"] in OUTCOMES and fm["success"] == (fm["outcome"] == "success")
+    assert np.isfinite(fm["energy"]) and fm["executed_energy"] == pytest.approx(record["optimisation"]["energy"])
+    assert fm["energy_gap"] == pytest.approx(fm["executed_energy"] / fm["energy"] - 1.0)
+    assert 0 <= fm["steps_run"] <= dff_context.cfg.optim.steps and fm["moved_m"] >= 0 and fm["turned_deg"] >= 0
+
+
+def test_without_steps_the_field_minimum_stays_at_the_truth(dff_context):
+    import dataclasses
+
+    from naf_bench.eval import stages
+    from naf_bench.eval.field_minimum import field_minimum, truth_grasp
+    from naf_bench.eval.stages import SceneRequest
+    from naf_bench.lift.protocol import LiftTest
+
+    cfg = dataclasses.replace(dff_context.cfg, optim=dataclasses.replace(dff_context.cfg.optim, steps=0))
+    ctx = dataclasses.replace(dff_context, cfg=cfg)
+    sensed = stages.sense(SceneRequest(ROW.test, 1), cfg)
+    featured = stages.features(sensed, ctx.backbone, cfg)
+    scene_field = stages.field(featured, ctx.method, ctx.pretrained, cfg)
+    executed = stages.transfer(scene_field, ctx).result
+    fm = field_minimum(scene_field, sensed, ctx, executed)
+    truth = truth_grasp(sensed, ctx, LiftTest(sensed.scene, sensed.scene.target, ctx.demo.target_parts, cfg))
+    assert fm["steps_run"] == 0 and fm["moved_m"] < 1e-5 and fm["turned_deg"] < 0.05
+    assert fm["executed_from_truth_m"] == pytest.approx(float(np.linalg.norm(executed.position - truth.position)))
+
