@@ -208,14 +208,16 @@ class SynthesisConfig:
     """Hand query points should stay this far above the table top (m)."""
     init_distance_m: float = 0.12
     """Initial palm distance from the target part's centre (m)."""
-    init_cone_deg: float = 25.0
-    """Initial approach directions within this angle of the preferred one (degrees; inside ``max_palm_tilt_deg``)."""
-    init_elevation_deg: float = 90.0
-    """Elevation of the preferred approach, which comes from -x (degrees; 90: from straight above, a top grasp)."""
-    max_palm_tilt_deg: float = 30.0
-    """Largest angle of the palm normal from straight down (degrees): the paper's grasps come from the top (its
-    appendix turns the toys about the vertical only "so that the dexterous hand can grasp it from the top"). Held by
-    the ``tilt`` energy term and by skipping candidates beyond it; 180 lets any tilt through."""
+    init_cone_deg: float = 40.0
+    """Initial approach directions within this angle of the preferred one (degrees)."""
+    init_elevation_deg: float = 65.0
+    """Elevation of the preferred approach, which comes from -x (degrees; 90: from straight above)."""
+    max_palm_tilt_deg: float = 180.0
+    """Largest angle of the palm normal from straight down (degrees), held by the ``tilt`` energy term and by skipping
+    candidates beyond it; 180 lets any tilt through. The paper's grasps come from the top (its appendix turns the
+    toys about the vertical only "so that the dexterous hand can grasp it from the top"), but top grasps of the
+    monkey do not pass this lift test (30 with a start from above: no demo in 10 rounds, docs/transfer.md), so the
+    committed demos and the oracle keep the tilt the geometry needs."""
     w_tilt: float = 1.0
     """Weight of the tilt term: radians of palm tilt beyond ``max_palm_tilt_deg``."""
     object_points: int = 3000
