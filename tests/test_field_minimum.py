@@ -54,3 +54,20 @@ def test_without_steps_the_field_minimum_stays_at_the_truth(dff_context):
     assert fm["steps_run"] == 0 and fm["moved_m"] < 1e-5 and fm["turned_deg"] < 0.05
     assert fm["executed_from_truth_m"] == pytest.approx(float(np.linalg.norm(executed.position - truth.position)))
 
+
+
+def _record(row, method, success, fm_success, gap):
+    return {"row": row, "method": method, "outcome": "success" if success else "dropped", "success": success,
+            "field_minimum": {"success": fm_success, "energy_gap": gap}}
+
+
+def test_the_tables_split_each_failure_into_the_searchs_and_the_fields():
+    from naf_bench.eval.tables import decomposition_lines
+
+    row = "scene/monkey_back->monkey_in_context"
+    records = [_record(row, "dff", True, True, 0.0), _record(row, "dff", False, True, 0.05),
+               _record(row, "dff", False, False, 0.01), _record(row, "dff", False, True, -0.1)]
+    lines = decomposition_lines(records)
+    # 4 trials, 1 lift, field minimum lifts 3; failures: 2 the search's, 1 the field's; 3 within 2% or below
+    assert lines[-1].endswith("| 4 | 1 | 3 | 2 | 1 | 3 |") and row in lines[-1]
+    assert decomposition_lines([{k: v for k, v in r.items() if k != "field_minimum"} for r in records]) == []
