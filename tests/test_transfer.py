@@ -31,7 +31,8 @@ def _palms(hand, cfg, n=200, seed=0):
 
 
 def test_around_scene_start_puts_palms_20_to_30_cm_away_over_the_arms_half_facing_the_cloud(hand):
-    cfg = OptimConfig(init="around_scene")
+    cfg = OptimConfig()
+    assert cfg.init == "around_scene"
     pos, rot = _palms(hand, cfg)
     offset = pos - CENTRE
     distance = np.linalg.norm(offset, axis=1)
@@ -48,9 +49,8 @@ def test_around_scene_start_puts_palms_20_to_30_cm_away_over_the_arms_half_facin
     assert aim.mean() > 5.0  # aimed within a cone, not exactly
 
 
-def test_the_default_start_is_the_released_optimisers_palm_down_start_above_the_cloud(hand):
-    cfg = OptimConfig()
-    assert cfg.init == "above"
+def test_the_above_start_is_the_released_optimisers_palm_down_start_above_the_cloud(hand):
+    cfg = OptimConfig(init="above")
     top = 0.11
     params = initial_params(hand, CENTRE, cfg, torch.Generator().manual_seed(0), n=400, top_z=top)
     pos, rot, _ = (t.double().numpy() for t in hand.unpack(params))
@@ -66,8 +66,10 @@ def test_the_default_start_is_the_released_optimisers_palm_down_start_above_the_
 def test_the_reference_search_settings_are_the_released_optimisers():
     # SparseDFF's released optimiser (optimize/alignment.py and its config.yaml): 10 hands, 300 iterations, Adam
     # 1e-2 on a cosine schedule, palms 20-30 cm above the cloud over a 20 cm square, a tilt prior of 0.1 per radian
-    # beyond 24 deg of roll and 30 deg of pitch, query points jittered by 1 mm halved every step
+    # beyond 24 deg of roll and 30 deg of pitch, query points jittered by 1 mm halved every step (the start itself
+    # is not the default: docs/transfer.md)
     cfg = OptimConfig()
+    assert cfg.init == "around_scene"
     assert (cfg.restarts, cfg.steps, cfg.lr, cfg.search) == (10, 300, 0.01, "standard")
     assert (cfg.init_height_min_m, cfg.init_height_max_m, cfg.init_square_m) == (0.20, 0.30, 0.20)
     assert (cfg.w_tilt, cfg.tilt_free_roll_deg, cfg.tilt_free_pitch_deg, cfg.query_jitter_m) == (0.1, 24.0, 30.0, 0.001)

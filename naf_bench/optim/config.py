@@ -49,13 +49,14 @@ class OptimConfig:
     what two unrelated scene points differ by. E_feat is then about 1 for an unrelated match whatever the backbone
     (unit-length 48-d features give about 0.15 raw, so the fixed physics weights would outweigh the features); off:
     the raw mean L1 of SparseDFF's code."""
-    init: str = "above"
-    """Where the restarts start: "above" (SparseDFF's released optimiser: palm facing straight down,
-    ``init_height_min_m`` to ``init_height_max_m`` above the cloud's highest point, over a square of
-    ``init_square_m`` centred on the cloud, heading within ``init_yaw_deg``), "around_scene" (the second edition's
-    start: palms ``init_distance_min_m`` to ``init_distance_max_m`` from the cloud's centre, anywhere over the arm's
-    half of the table, palm towards the cloud within ``init_aim_cone_deg``) or "cone" (within ``init_cone_deg`` of
-    one approach, ``init_distance_m`` away: the narrow start demo synthesis uses)."""
+    init: str = "around_scene"
+    """Where the restarts start: "around_scene" (palms ``init_distance_min_m`` to ``init_distance_max_m`` from the
+    cloud's centre, anywhere over the arm's half of the table, palm towards the cloud within ``init_aim_cone_deg``),
+    "above" (SparseDFF's released optimiser: palm facing straight down, ``init_height_min_m`` to
+    ``init_height_max_m`` above the cloud's highest point, over a square of ``init_square_m`` centred on the cloud,
+    heading within ``init_yaw_deg``) or "cone" (within ``init_cone_deg`` of one approach, ``init_distance_m`` away:
+    the narrow start demo synthesis uses). Not "above" by default: from there NAF's hands mostly stay far above
+    the scene (1 of 5 lifted on monkey_back against 5 of 5 from "around_scene", docs/transfer.md)."""
     init_height_min_m: float = 0.20
     """Least height of an initial palm above the cloud's highest point, "above" (m; SparseDFF: 20 cm)."""
     init_height_max_m: float = 0.30
