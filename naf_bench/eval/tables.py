@@ -201,32 +201,6 @@ def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def decomposition_lines(records: list[dict]) -> list[str]:
-    """The failure decomposition of the records that carry the field-minimum diagnostic (``optim.field_minimum``;
-    none: no lines): per (row, method), how often the method and the descent from the truth lift, and each failure
-    of the method called the search's (the field minimum lifts) or the field's (it does not either)."""
-    cells: dict[tuple[str, str], list[dict]] = defaultdict(list)
-    for r in records:
-        if r.get("field_minimum") and "outcome" in r:
-            cells[(r["row"], r["method"])].append(r)
-    if not cells:
-        return []
-    lines = ["", "Where the failures come from (the same optimisation restarted from the true grasp, lift-tested; "
-             "docs/transfer.md):", "",
-             "| row | method | trials | method lifts | field minimum lifts | failures: search's | field's | "
-             "executed energy within 2% of the minimum or below |",
-             "|---|---|---|---|---|---|---|---|"]
-    order = {m: k for k, m in enumerate(METHOD_ORDER)}
-    for (row, method), cell in sorted(cells.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], len(order)), kv[0][1])):
-        fm = [r["field_minimum"] for r in cell]
-        search = sum(not r["success"] and f["success"] for r, f in zip(cell, fm))
-        field = sum(not r["success"] and not f["success"] for r, f in zip(cell, fm))
-        close = sum(f.get("energy_gap") is not None and f["energy_gap"] <= 0.02 for f in fm)
-        lines.append(f"| {row} | {METHOD_LABEL.get(method, method)} | {len(cell)} | {sum(r['success'] for r in cell)} | "
-                     f"{sum(f['success'] for f in fm)} | {search} | {field} | {close} |")
-    return lines
-
-
 OUTCOME_COLOURS = {"success": "#2e9e57", "slipped": "#9fd39b", "dropped": "#f2b134", "knocked_over": "#8c564b", "missed": "#c9c9c9",
                    "wrong_part": "#8172b2", "unreachable": "#c44e52", "penetration": "#dd8452", "sim_error": "#222222"}
 
