@@ -14,10 +14,16 @@ norm) and, by default (``normalise_feature_term``), divided by the field's own
 scale (:func:`feature_scale`: what two unrelated points of it differ by), so
 that the weights 0.1 / 0.01 / 0.01 on E_pen, E_spen and E_pose weigh the
 features alike for every backbone and field; E_pen over the scene cloud,
-E_spen and E_pose from :mod:`naf_bench.hand.energies`.
+E_spen and E_pose from :mod:`naf_bench.hand.energies`. From SparseDFF's
+released optimiser come two more pieces (docs/transfer.md): a tilt prior
+``w_tilt * E_tilt`` (:func:`tilt_prior`, radians of palm roll and pitch beyond
+free angles, measured from the demo palm's own tilt by default) and noise on
+the query points of the feature term (``query_jitter_m``, halved every step,
+drawn from the trial's generator).
 
-Initialisation (``init``, the same for every method): by default
-"around_scene", the paper's random start: palms 20-30 cm from the cloud's
+Initialisation (``init``, the same for every method; "above" is the released
+optimiser's palm-down start over the cloud): by default "around_scene", the
+paper's random start: palms 20-30 cm from the cloud's
 centre, anywhere above the arm's half of the table (the UR10e stands beyond
 its -x edge), the palm normal (palm -y) towards the centre within a cone,
 the forearm pointing back up towards the arm within a random roll of
