@@ -175,3 +175,44 @@ def test_the_tilt_prior_centred_on_the_demo_costs_nothing_at_the_demos_tilt_what
     assert float(tilt_prior(turned, cfg)) == pytest.approx(math.radians(60.0 - cfg.tilt_free_roll_deg), abs=1e-6)
     with pytest.raises(NafBenchError, match="optim.tilt_centre must be one of demo, palm_down"):
         OptimConfig(tilt_centre="sideways")
+
+
+def test_cloud_distance_is_the_nearest_points_distance_with_its_gradient():
+    from naf_bench.optim.transfer import CloudDistance
+
+    cloud = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    q = torch.tensor([[[0.0, 0.3, 0.4], [0.9, 0.0, 0.0]]], dtype=torch.float64, requires_grad=True)
+    d = CloudDistance(cloud)(q)
+    np.testing.assert_allclose(d.detach().numpy(), [[0.5, 0.1]], atol=1e-12)
+    d.sum().backward()
+    np.testing.assert_allclose(q.grad.numpy(), [[[0.0, 0.6, 0.8], [-1.0, 0.0, 0.0]]], atol=1e-12)
+
+
+def test_the_free_space_term_charges_only_what_lies_farther_than_the_demos_points_beyond_the_slack():
+    from naf_bench.optim.transfer import free_space_term
+
+    demo = torch.tensor([[0.01, 0.05, 0.02]])
+    hands = torch.tensor([[0.0, 0.0, 0.0],       # closer than the demo everywhere: free (E_pen's business)
+                          [0.03, 0.07, 0.04],    # 2 cm farther at every point: within the slack
+                          [0.33, 0.05, 0.02]])   # one point 32 cm farther: 30 cm beyond the slack, a third of the mean
+    np.testing.assert_allclose(free_space_term(hands, demo, 0.02).numpy(), [0.0, 0.0, 0.1], atol=1e-6)
+
+
+def test_the_free_space_term_pulls_a_hand_in_a_featureless_field_back_towards_the_cloud(hand):
+    """Far from every point a field is flat, so only the free-space term can bring a hand that wandered off back."""
+    from naf_bench.optim.transfer import CloudDistance
+
+    pts = np.random.default_rng(0).normal(scale=0.03, size=(400, 3)) + CENTRE
+    flat = lambda q: torch.zeros(*q.shape[:-1], 4, dtype=q.dtype)  # noqa: E731  a field with no signal anywhere
+    start = initial_params(hand, CENTRE + np.array([0.0, 0.0, 0.6]), OptimConfig(), torch.Generator().manual_seed(0), n=2)
+    far = CloudDistance(pts)(hand.query_points(hand.forward(start))).mean()
+    demo = torch.full((1, hand.query_points(hand.forward(start[:1])).shape[1]), 0.02)
+    cfg = OptimConfig(steps=60, w_tilt=0.0, query_jitter_m=0.0, normalise_feature_term=False, early_stop_tolerance=0.0)
+    target = torch.zeros(1, demo.shape[1], 4)
+    kept = transfer_grasp(hand, flat, target, pts, cfg, torch.Generator().manual_seed(0), start=start, demo_distances=demo)
+    off = transfer_grasp(hand, flat, target, pts, dataclasses.replace(cfg, w_free_space=0.0),
+                         torch.Generator().manual_seed(0), start=start, demo_distances=demo)
+    pull = lambda r: float(CloudDistance(pts)(hand.query_points(hand.forward(r.restart_params))).mean())  # noqa: E731
+    assert pull(kept) < float(far) - 0.2  # 60 steps at lr 0.01 move a palm about 0.3-0.6 m
+    assert pull(off) == pytest.approx(float(far), abs=0.02)
+    assert "free_space" in kept.terms and "free_space" not in off.terms

@@ -122,7 +122,8 @@ def field_minimum(scene_field: stages.SceneField, sensed: stages.SensedScene, ct
     start = ctx.hand.pack(truth.position[None], truth.rotation[None], truth.joints[None])
     generator = torch.Generator().manual_seed(int(sensed.request.seed))
     result = transfer_grasp(ctx.hand, scene_field.field, ctx.demo_features, scene_field.featured.features.points,
-                            ctx.cfg.optim, generator, start=start, demo_rotation=ctx.demo.grasp.rotation)
+                            ctx.cfg.optim, generator, start=start, demo_rotation=ctx.demo.grasp.rotation,
+                            demo_distances=ctx.demo_distances)
     lifted = test.run(Grasp(result.position, result.rotation, result.joints))  # an unreachable grasp is an outcome
     return {
         "start": truth.source, "start_lifted": truth.lifted,

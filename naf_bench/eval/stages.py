@@ -72,6 +72,9 @@ class RowContext:
     """(1, Q, C) the demo hand's query-point features in the demo scene's field."""
     prepare_s: dict
     """Seconds spent preparing, by step."""
+    demo_distances: torch.Tensor | None = None
+    """(1, Q) distances (m) of the demo hand's query points to the demo scene's cloud (the free-space term's
+    reference, :func:`naf_bench.optim.transfer.demo_distances`)."""
 
 
 # -- stage inputs and outputs ------------------------------------------------------------
@@ -191,7 +194,7 @@ def transfer(scene_field: SceneField, ctx: RowContext) -> TransferredGrasp:
     generator = torch.Generator().manual_seed(int(featured.sensed.request.seed))
     truth = {"ground_truth": ground_truth(featured.sensed, ctx)} if getattr(ctx.method, "uses_ground_truth", False) else {}
     result = ctx.method.transfer(ctx.hand, scene_field.field, ctx.demo_features, featured.features.points, ctx.cfg, generator,
-                                 demo_grasp=ctx.demo.grasp, **truth)
+                                 demo_grasp=ctx.demo.grasp, demo_distances=ctx.demo_distances, **truth)
     return TransferredGrasp(result, time.perf_counter() - t0)
 
 

@@ -38,7 +38,7 @@ def prepare_row(row: Row, method_name: str, cfg: BenchConfig, device: str = "cpu
     from naf_bench.features.backbones import make_backbone
     from naf_bench.hand.model import hand_model_for
     from naf_bench.methods import METHODS
-    from naf_bench.optim.transfer import demo_features
+    from naf_bench.optim.transfer import demo_distances, demo_features
 
     method = METHODS.get(method_name)
     demo = load_demo(row.demo)
@@ -61,8 +61,9 @@ def prepare_row(row: Row, method_name: str, cfg: BenchConfig, device: str = "cpu
     # the demo's features are read once, at the demo hand: exactly, whether or not the test fields are baked
     demo_field = stages.field(demo_scene, method, pretrained, cfg, device, bake=False).field
     target = demo_features(hand, demo_field, demo.grasp.position, demo.grasp.rotation, demo.grasp.joints)
+    distances = demo_distances(hand, demo_scene.features.points, demo.grasp.position, demo.grasp.rotation, demo.grasp.joints)
     timings["demo"] = time.perf_counter() - t2
-    return RowContext(row, method, cfg, device, backbone, hand, demo, pretrained, target, timings)
+    return RowContext(row, method, cfg, device, backbone, hand, demo, pretrained, target, timings, distances)
 
 
 def run_trial(ctx: RowContext, seed: int, record_mcap: Path | None = None) -> TrialRecord:

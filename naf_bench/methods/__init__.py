@@ -96,14 +96,16 @@ class Method:
         return self.field_kind().build(scene, cfg.fields, pretrained, device)
 
     def transfer(self, hand, field, target_features: torch.Tensor, scene_points: np.ndarray, cfg, generator: torch.Generator,
-                 demo_grasp=None):
+                 demo_grasp=None, demo_distances: torch.Tensor | None = None):
         """Optimise the hand in ``field`` towards the demo's features (paper Eq. 6-7). ``demo_grasp`` (a
         :class:`naf_bench.lift.protocol.Grasp`, in the demo scene's frame): the demo hand itself, whose palm tilt
-        centres the tilt prior (``optim.tilt_centre``)."""
+        centres the tilt prior (``optim.tilt_centre``); ``demo_distances`` (1, Q): its query points' distances to the
+        demo cloud (m), the free-space term's reference (``optim.w_free_space``)."""
         from naf_bench.optim.transfer import transfer_grasp
 
         rotation = None if demo_grasp is None else demo_grasp.rotation
-        return transfer_grasp(hand, field, target_features, scene_points, cfg.optim, generator, demo_rotation=rotation)
+        return transfer_grasp(hand, field, target_features, scene_points, cfg.optim, generator, demo_rotation=rotation,
+                              demo_distances=demo_distances)
 
     def restart(self, hand, result: OptimResult, index: int) -> OptimResult:
         """``result`` with restart ``index`` as the one to execute (the select stage tries them lowest energy first)."""

@@ -75,7 +75,7 @@ class Oracle(Method):
     """The ceiling of each row (see the module docstring); reads the :class:`GroundTruth` the transfer stage gives it."""
 
     def transfer(self, hand, field, target_features, scene_points, cfg, generator: torch.Generator,
-                 ground_truth: GroundTruth | None = None, demo_grasp=None) -> OracleResult:
+                 ground_truth: GroundTruth | None = None, demo_grasp=None, demo_distances=None) -> OracleResult:
         """Candidates from ground truth, as an :class:`OracleResult` (energies: the synthesis energy of each hand in
         the test scene, so a moved demo grasp has one too)."""
         from naf_bench.optim.config import OptimConfig

@@ -80,6 +80,16 @@ class OptimConfig:
     """Palm roll from palm-down that costs nothing (degrees; SparseDFF: 24)."""
     tilt_free_pitch_deg: float = 30.0
     """Palm pitch from palm-down that costs nothing (degrees; SparseDFF: 30)."""
+    w_free_space: float = 1.0
+    """Weight of the free-space term, per metre by which the hand's query points lie farther from the test cloud
+    than the demo hand's same points lay from the demo cloud (beyond ``free_space_slack_m``, averaged over the points;
+    :func:`~naf_bench.optim.transfer.free_space_term`). Not in the paper (0: as written): its fields are meant for
+    the near-object space, but nothing in its energy keeps a hand there, and far from every point a field tends to
+    the scene's mean feature, which the L1 energy prefers to any wrong part (docs/transfer.md). Applied to every
+    method alike."""
+    free_space_slack_m: float = 0.02
+    """How much farther than the demo's a query point may lie from the cloud before the free-space term counts it
+    (m): room for the clouds' differences between scenes."""
     query_jitter_m: float = 0.001
     """Standard deviation of the noise added to the query points in the feature term at the first step (m), halved
     at every step after it (SparseDFF's released optimiser: 1 mm, halved each step; 0: none). Drawn from the

@@ -289,6 +289,42 @@ FieldFn = Callable[[torch.Tensor], torch.Tensor]
 """Query points (B, N, 3) -> features (B, N, C), differentiable."""
 
 
+class CloudDistance:
+    """Distance (m) from query points to the nearest point of a cloud (world frame), differentiable in the queries.
+
+    The nearest point is found by a k-d tree without gradients; the distance to it is then recomputed in torch, so
+    its gradient is the unit vector from that point (exact wherever the nearest point does not change)."""
+
+    def __init__(self, points: np.ndarray):
+        from scipy.spatial import cKDTree
+
+        self.points = np.asarray(points, dtype=np.float64)
+        self._tree = cKDTree(self.points)
+        self._torch = torch.as_tensor(self.points)
+
+    def __call__(self, queries: torch.Tensor) -> torch.Tensor:
+        """(..., 3) world points -> (...) distances (m), in the queries' dtype."""
+        flat = queries.reshape(-1, 3)
+        _, nearest = self._tree.query(flat.detach().cpu().double().numpy())
+        near = self._torch[torch.as_tensor(nearest)].to(device=queries.device, dtype=queries.dtype)
+        return (flat - near).norm(dim=-1).reshape(queries.shape[:-1])
+
+
+def demo_distances(hand: HandModel, demo_points: np.ndarray, position, rotation, joints) -> torch.Tensor:
+    """(1, Q) distances (m) of the demo hand's query points to the demo scene's cloud ``demo_points`` (world, m):
+    what the free-space term compares a transferred hand's with."""
+    params = hand.pack(np.asarray(position)[None], np.asarray(rotation)[None], np.asarray(joints)[None])
+    with torch.no_grad():
+        return CloudDistance(demo_points)(hand.query_points(hand.forward(params)))
+
+
+def free_space_term(distances: torch.Tensor, demo: torch.Tensor, slack_m: float) -> torch.Tensor:
+    """(B,) the free-space term: metres by which each hand's query points lie farther from the test cloud than the
+    demo hand's same points lay from the demo cloud, beyond ``slack_m``, averaged over the points. ``distances``
+    (B, Q) and ``demo`` (1, Q), m. One-sided: a hand closer than the demo's pays nothing here (E_pen keeps it out)."""
+    return (distances - demo.to(distances.dtype) - slack_m).clamp_min(0.0).mean(dim=-1)
+
+
 def demo_features(hand: HandModel, demo_field: FieldFn, position, rotation, joints) -> torch.Tensor:
     """(1, Q, C) features of the demo hand's query points in the demo scene's field."""
     params = hand.pack(np.asarray(position)[None], np.asarray(rotation)[None], np.asarray(joints)[None])
@@ -322,7 +358,8 @@ def feature_scale(field_fn: FieldFn, points: np.ndarray, pairs: int = 512) -> fl
 
 def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Tensor, scene_points: np.ndarray,
                    cfg: OptimConfig, generator: torch.Generator, support_points: np.ndarray | None = None,
-                   start: torch.Tensor | None = None, demo_rotation: np.ndarray | None = None) -> OptimResult:
+                   start: torch.Tensor | None = None, demo_rotation: np.ndarray | None = None,
+                   demo_distances: torch.Tensor | None = None) -> OptimResult:
     """Optimise hands in a test scene so their query-point features match the demo's (paper Eq. 6-7).
 
     ``field_fn``: the test scene's feature field; ``target_features``: (1, Q, C)
@@ -331,7 +368,9 @@ def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Te
     :func:`feature_scale` measures the field's scale when ``cfg.normalise_feature_term``; ``start``: hand
     parameters (B, 31) to start from instead of ``cfg.restarts`` random ones (diagnostics: with ``cfg.steps`` 0 the
     result is the energy of those hands); ``demo_rotation``: the demo palm's rotation (3, 3, world), whose roll and
-    pitch centre the tilt prior when ``cfg.tilt_centre`` is "demo" (without it: palm-down).
+    pitch centre the tilt prior when ``cfg.tilt_centre`` is "demo" (without it: palm-down); ``demo_distances``:
+    (1, Q) from :func:`demo_distances`, which the free-space term (``cfg.w_free_space``) compares the hands' with
+    (without it the term is off).
     """
     pen = subsample(np.asarray(scene_points, dtype=np.float32), cfg.pen_points)
     if cfg.table_in_pen:
@@ -351,8 +390,13 @@ def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Te
         roll, pitch = palm_roll_pitch(torch.as_tensor(np.asarray(demo_rotation, dtype=np.float64))[None])
         centre = (float(roll[0]), float(pitch[0]))
 
+    free_space = None
+    if cfg.w_free_space > 0 and demo_distances is not None:
+        free_space = CloudDistance(scene_points)
+
     def energy(state: HandState, step: int | None):
         points = hand.query_points(state)
+        exact_points = points
         if step is not None and cfg.query_jitter_m > 0:  # SparseDFF's jitter, halved every step
             sigma = cfg.query_jitter_m * 0.5 ** step
             if sigma > 1e-9:
@@ -365,6 +409,9 @@ def transfer_grasp(hand: HandModel, field_fn: FieldFn, target_features: torch.Te
         if cfg.w_tilt > 0:
             terms["tilt"] = tilt_prior(state.root_rot, cfg, centre)
             total = total + cfg.w_tilt * terms["tilt"]
+        if free_space is not None:  # the hand's own points, not the jittered ones: the term needs no noise
+            terms["free_space"] = free_space_term(free_space(exact_points), demo_distances, cfg.free_space_slack_m)
+            total = total + cfg.w_free_space * terms["free_space"]
         return total, terms
 
     return dataclasses.replace(optimise_hands(hand, init, energy, cfg), feature_scale=scale)
