@@ -425,6 +425,27 @@ def ablate_cmd(
         typer.echo(f"wrote {path}")
 
 
+@app.command("sanity")
+@run_options("backbone", "device", "workers", "threads", "executor", "ray_address", "plugins", "overrides")
+def sanity_cmd(
+    methods: Optional[List[str]] = typer.Option(None, "--method", help="Method, repeatable (default: those of the experiments file's sanity section)."),
+    trials: Optional[int] = typer.Option(None, "--trials", help="Seeds per demo: the first N of the section's (default: all)."),
+    out: Path = typer.Option(Path("results"), "--out", help="Results folder: records in OUT/sanity/records/, the table in OUT/sanity/README.md."),
+    options: RunOptions = RunOptions(),
+) -> None:
+    """Every flaw of the synthetic features off, the target alone: every method should transfer every demo."""
+    from naf_bench.eval.experiments import load_experiments
+    from naf_bench.eval.sanity import run_sanity
+    from naf_bench.io import ensure_writable_dir
+
+    for m in methods or []:
+        _check_method(m)
+    cfg = options.config()
+    ensure_writable_dir(out)
+    for path in run_sanity(load_experiments(), cfg, out, options, methods=methods or None, trials=trials, log=typer.echo):
+        typer.echo(f"wrote {path}")
+
+
 @app.command("ablate-features")
 @run_options("backbone", "device", "threads", "overrides")
 def ablate_features_cmd(

@@ -77,6 +77,27 @@ class FeatureAblation:
 
 
 @dataclass(frozen=True)
+class Sanity:
+    """The sanity experiment: perfect features, the target alone; every method should transfer every demo."""
+
+    demos: tuple[str, ...]
+    """Demos transferred (names of ``[[demo]]`` tables)."""
+    test: str
+    """Test task: the demos' object alone on the table."""
+    pretrain: tuple[SceneRef, ...]
+    """Pre-training scenes of the methods that pre-train."""
+    seeds: tuple[int, ...]
+    """Trial seeds of every demo."""
+    methods: tuple[str, ...]
+    """Methods run (registered names)."""
+
+    def rows(self) -> list[Row]:
+        """One pseudo-row a demo (table "sanity", no paper reference), as the runner takes them."""
+        return [Row(f"sanity/{demo}->{self.test}", "sanity", self.pretrain, demo, self.test, self.seeds, {})
+                for demo in self.demos]
+
+
+@dataclass(frozen=True)
 class DemoSpec:
     """A one-shot demo to synthesise: a task's scene, its target object and the parts the grasp must touch."""
 
@@ -96,6 +117,8 @@ class Experiments:
     feature_ablation: FeatureAblation | None = None
     generalisation_seeds: tuple[int, ...] = ()
     """Held-out trial seeds, the same for every row (``[generalisation]``): chosen once, never tuned on."""
+    sanity: Sanity | None = None
+    """The sanity experiment (``[sanity]``), if the file has one."""
 
     def demo(self, name: str) -> DemoSpec:
         for d in self.demos:
@@ -123,6 +146,7 @@ class _ExperimentsFile:
     demo: tuple[dict, ...] = ()
     feature_ablation: dict | None = None
     generalisation: dict | None = None
+    sanity: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -185,7 +209,17 @@ def parse_experiments(data: dict, source: str) -> Experiments:
         used = sorted(set(generalisation) & {s for r in rows for s in r.seeds})
         if used:  # held out means never run as a table seed (so never looked at while tuning)
             raise _source(where).error("seeds", f"{used} are also table seeds; held-out seeds must be new")
-    return Experiments(rows, ablation, demos, feature_ablation, generalisation)
+    sanity = None
+    if doc.sanity is not None:
+        where = f"{source}: [sanity]"
+        sanity = read_section(Sanity, doc.sanity, "", _source(where))
+        for name in ("demos", "seeds", "methods"):
+            if not getattr(sanity, name):
+                raise _source(where).error(name, "needs at least one entry")
+        unknown = [d for d in sanity.demos if demos and d not in known]
+        if unknown:
+            raise _source(where).error("demos", f"{', '.join(map(repr, unknown))} defined by no [[demo]]")
+    return Experiments(rows, ablation, demos, feature_ablation, generalisation, sanity)
 
 
 def _feature_ablation(table: dict, row_names: set[str], where: str) -> FeatureAblation:

@@ -202,7 +202,7 @@ def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
 
 
 OUTCOME_COLOURS = {"success": "#2e9e57", "slipped": "#9fd39b", "dropped": "#f2b134", "knocked_over": "#8c564b", "missed": "#c9c9c9",
-                   "wrong_part": "#8172b2", "unreachable": "#c44e52", "penetration": "#dd8452", "sim_error": "#222222"}
+                   "wrong_part": "#8172b2", "launched": "#e377c2", "unreachable": "#c44e52", "penetration": "#dd8452", "sim_error": "#222222"}
 
 
 def outcomes_figure(experiments: Experiments, records: list[dict]) -> bytes:

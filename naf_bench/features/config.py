@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 
@@ -43,10 +44,16 @@ class SyntheticBackboneConfig:
     @classmethod
     def without_flaws(cls, **overrides) -> "SyntheticBackboneConfig":
         """Every flaw and all noise off: per-pixel codes that do not depend on the viewing direction (sanity checks)."""
-        off = dict(quality=1.0, symmetric_confusion=0.0, drift=0.0, view_noise=0.0, view_shift=0.0,
-                   distractor_aliasing=0.0, boundary_bleed=0.0)
-        off.update(overrides)
-        return cls(**off)
+        return cls(**{**FLAWS_OFF, **overrides})
+
+    def flawless(self) -> "SyntheticBackboneConfig":
+        """These settings with every flaw and all noise off (the codes' dimension, weights and seed kept)."""
+        return dataclasses.replace(self, **FLAWS_OFF)
+
+
+FLAWS_OFF = dict(quality=1.0, symmetric_confusion=0.0, drift=0.0, view_noise=0.0, view_shift=0.0,
+                 distractor_aliasing=0.0, boundary_bleed=0.0)
+"""The flaw settings of :class:`SyntheticBackboneConfig` that turn every flaw and all noise off."""
 
 
 @dataclass(frozen=True)

@@ -47,5 +47,8 @@ class LiftConfig:
     """Minimum rise of the target above its rest height at the end (m)."""
     max_drift_m: float = 0.03
     """Maximum motion of the target relative to the palm during the hold (m)."""
+    launch_margin_m: float = 0.10
+    """A target not lifted that peaked more than this above the lift height, or ended more than this below its rest
+    height (off the table), was flung by the grasp: outcome "launched", not "dropped" (m)."""
     sample_period_s: float = 0.02
     """Interval between samples of contacts, drift and the recording (s); physics steps run in between."""

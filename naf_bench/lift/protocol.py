@@ -29,7 +29,9 @@ Success (all measured in physics, with :mod:`naf_bench.lift.measure`, as the gym
 
 Outcomes: success, slipped, dropped, knocked_over (not lifted, and the approach tipped the target more than
 ``knocked_tilt_deg`` or moved it more than ``knocked_shift_m`` before the fingers closed), missed, wrong_part,
-unreachable, penetration, sim_error (a physics blow-up is an outcome, never a crash).
+launched (not lifted, and the target was flung: it rose more than ``launch_margin_m`` above the lift height, or ended
+more than that below the table top), unreachable, penetration, sim_error (a physics blow-up is an outcome, never a
+crash).
 """
 
 from __future__ import annotations
@@ -51,7 +53,8 @@ from naf_bench.robot.config import RobotConfig
 from naf_bench.robot.model import ARM_JOINTS, ARM_PREFIX, RobotIndex, hand_ctrl_from_joints, robot_attacher
 from naf_bench.scene.world import Scene, SimulationError, build_world
 
-OUTCOMES = ("success", "slipped", "dropped", "knocked_over", "missed", "wrong_part", "unreachable", "penetration", "sim_error")
+OUTCOMES = ("success", "slipped", "dropped", "knocked_over", "missed", "wrong_part", "launched", "unreachable", "penetration",
+            "sim_error")
 """Every outcome a trial can end in."""
 
 
@@ -370,6 +373,9 @@ class LiftTest:
             outcome, reason = "missed", "the hand never touched an object"
         elif self.target_index not in touched:
             outcome, reason = "wrong_part", f"touched {', '.join(measures['touched_objects'])}, never {self.target}"
+        elif peak_rise > lc.lift_height_m + lc.launch_margin_m or target_rise < -lc.launch_margin_m:
+            outcome, reason = "launched", (f"the target was flung: peak rise {peak_rise * 100:.0f} cm (the hand rose "
+                                           f"{lc.lift_height_m * 100:.0f} cm), final {target_rise * 100:.0f} cm")
         elif self.target_index in in_hand and target_rise > 0.02:
             outcome, reason = "slipped", f"rose {target_rise * 100:.1f} cm, drifted {drift * 100:.1f} cm in the hand"
         else:
