@@ -86,7 +86,7 @@ def test_only_methods_that_use_ground_truth_are_handed_it(monkeypatch):
             self.uses_ground_truth = uses
 
         def transfer(self, *args, **kwargs):
-            seen[self.uses_ground_truth] = kwargs
+            seen[self.uses_ground_truth] = (args, kwargs)
             return "result"
 
     monkeypatch.setattr(stages, "ground_truth", lambda sensed, ctx: "the truth")
@@ -94,11 +94,16 @@ def test_only_methods_that_use_ground_truth_are_handed_it(monkeypatch):
                               "features": type("P", (), {"points": np.zeros((1, 3))})()})()
     scene_field = stages.SceneField(featured, None, 0.0)
     for uses in (False, True):
-        ctx = type("C", (), {"method": Spy(uses), "hand": None, "demo_features": None, "cfg": None,
-                             "demo": type("D", (), {"grasp": "the demo grasp"})()})()
+        ctx = type("C", (), {"method": Spy(uses), "hand": "the hand", "demo_features": "the demo features", "cfg": "cfg",
+                             "demo_distances": "the demo distances", "demo": type("D", (), {"grasp": "the demo grasp"})()})()
         assert stages.transfer(scene_field, ctx).result == "result"
-    # every method gets the one-shot demo; only a ceiling also gets the truth
-    assert seen == {False: {"demo_grasp": "the demo grasp"}, True: {"demo_grasp": "the demo grasp", "ground_truth": "the truth"}}
+    # every method gets the test scene's field and cloud and the one-shot demo; only a ceiling also gets the truth
+    demo = {"demo_grasp": "the demo grasp", "demo_distances": "the demo distances"}
+    for uses in (False, True):
+        args, kwargs = seen[uses]
+        assert args[:5] == ("the hand", None, "the demo features", featured.features.points, "cfg")
+        assert isinstance(args[5], torch.Generator) and len(args) == 6
+        assert kwargs == (demo if not uses else {**demo, "ground_truth": "the truth"})
 
 
 def test_oracle_run_end_to_end_on_a_same_object_row(tmp_path):

@@ -216,3 +216,17 @@ def test_the_free_space_term_pulls_a_hand_in_a_featureless_field_back_towards_th
     assert pull(kept) < float(far) - 0.2  # 60 steps at lr 0.01 move a palm about 0.3-0.6 m
     assert pull(off) == pytest.approx(float(far), abs=0.02)
     assert "free_space" in kept.terms and "free_space" not in off.terms
+
+
+@pytest.mark.parametrize("posture", ["flat", "mid_range"])
+def test_the_start_posture_puts_the_fingers_where_its_name_says(hand, posture):
+    cfg = OptimConfig(init_joints=posture, init_joint_noise=0.0)
+    _, _, joints = hand.unpack(initial_params(hand, CENTRE, cfg, torch.Generator().manual_seed(0), n=3))
+    fraction = (joints.double() - hand.lower.double()) / (hand.upper.double() - hand.lower.double())
+    if posture == "mid_range":  # the released optimiser's raw joints of 0 under the sigmoid: half-way everywhere
+        np.testing.assert_allclose(fraction.numpy(), 0.5, atol=1e-5)
+    else:  # flat where flat is inside the limits' margins, else as near as the margins allow
+        flat = ((0.0 - hand.lower.double()) / (hand.upper.double() - hand.lower.double())).clamp(cfg.init_joint_margin, 1 - cfg.init_joint_margin)
+        np.testing.assert_allclose(fraction.numpy(), flat.expand_as(fraction).numpy(), atol=1e-5)
+    with pytest.raises(NafBenchError, match="optim.init_joints must be one of flat, mid_range"):
+        OptimConfig(init_joints="curled")

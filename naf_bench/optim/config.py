@@ -8,6 +8,8 @@ from naf_bench.errors import NafBenchError
 
 INIT_MODES = ("above", "around_scene", "cone")
 """Values of ``OptimConfig.init``."""
+INIT_JOINTS = ("flat", "mid_range")
+"""Values of ``OptimConfig.init_joints``."""
 SEARCHES = ("standard", "thorough")
 """Values of ``OptimConfig.search``."""
 TILT_CENTRES = ("demo", "palm_down")
@@ -115,6 +117,10 @@ class OptimConfig:
     """Initial roll about the approach axis, uniform within +- this of "forearm towards the arm" (degrees)."""
     init_forearm_elevation_deg: float = 45.0
     """The initial forearm points towards -x (the arm) this far above the horizontal, before the roll (degrees)."""
+    init_joints: str = "flat"
+    """The fingers' start posture: "flat" (every joint at its flat angle, kept ``init_joint_margin`` of its range
+    inside the limits) or "mid_range" (every joint half-way between its limits: SparseDFF's released optimiser, whose
+    raw joint parameters start near 0 under the same sigmoid)."""
     init_joint_noise: float = 0.3
     """Standard deviation of the initial raw joint parameters around the start posture."""
     init_joint_margin: float = 0.2
@@ -155,6 +161,8 @@ class OptimConfig:
     def __post_init__(self):
         if self.init not in INIT_MODES:
             raise NafBenchError(f"optim.init must be one of {', '.join(INIT_MODES)}, got {self.init!r}")
+        if self.init_joints not in INIT_JOINTS:
+            raise NafBenchError(f"optim.init_joints must be one of {', '.join(INIT_JOINTS)}, got {self.init_joints!r}")
         if self.tilt_centre not in TILT_CENTRES:
             raise NafBenchError(f"optim.tilt_centre must be one of {', '.join(TILT_CENTRES)}, got {self.tilt_centre!r}")
         if self.search not in SEARCHES:

@@ -164,8 +164,11 @@ def initial_params(hand: HandModel, centre: np.ndarray, cfg: OptimConfig, genera
     rot = _rotation_facing(facing, roll, preferred_approach(cfg.init_forearm_elevation_deg))
     pos = torch.as_tensor(np.asarray(centre, dtype=np.float64))[None] + offsets
     lo, hi = hand.lower.double(), hand.upper.double()
-    flat_fraction = ((0.0 - lo) / (hi - lo)).clamp(cfg.init_joint_margin, 1 - cfg.init_joint_margin)
-    start = (lo + (hi - lo) * flat_fraction).expand(n, -1)
+    if cfg.init_joints == "mid_range":  # the released optimiser's raw joints near 0: every joint half-way
+        fraction = torch.full_like(lo, 0.5)
+    else:
+        fraction = ((0.0 - lo) / (hi - lo)).clamp(cfg.init_joint_margin, 1 - cfg.init_joint_margin)
+    start = (lo + (hi - lo) * fraction).expand(n, -1)
     params = hand.pack(pos, rot, start).double()
     params[:, 9:] += cfg.init_joint_noise * torch.randn(n, params.shape[1] - 9, generator=generator, dtype=torch.float64)
     return params.to(hand.dtype)
