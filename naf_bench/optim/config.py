@@ -126,8 +126,10 @@ class OptimConfig:
     init_joint_margin: float = 0.2
     """The start posture is the flat hand with every joint kept at least this fraction of its range from its limits,
     where the sigmoid still passes gradients (at a limit it is flat and the finger could not move)."""
-    joint_lr_scale: float = 1.0
-    """Learning rate of the joint parameters relative to ``lr`` (1 = the paper's single rate)."""
+    joint_lr_scale: float = 4.0
+    """Learning rate of the joint parameters relative to ``lr`` (1 = the paper's single rate). 4 by default, a
+    departure: with one rate the 300 steps leave the fingers 0.2 rad (mean per joint) from the true grasp's even with
+    flawless features, where 4 times it ends them 0.04-0.13 rad away (sanity experiment, DFF, docs/transfer.md)."""
     table_in_pen: bool = True
     """Add a grid of table-top points (z = 0) around the object to E_pen's scene points: the table is cut from the
     cloud for the features, but it is still part of the scene the hand (forearm included) must not enter."""
