@@ -181,3 +181,31 @@ def test_without_flaws_switches_off_every_flaw_and_keeps_other_settings():
     assert all(getattr(DEFAULT, f) > 0.0 for f in flaws)
     with pytest.raises(ValueError, match="boundary_bleed"):
         make_backbone(FeatureConfig(synthetic=dataclasses.replace(DEFAULT, boundary_bleed=3.0)))
+
+
+def test_the_angle_code_tells_the_top_of_a_part_from_its_side_and_mirror_parts_share_it():
+    from naf_bench.features.synthetic import axial_angle
+
+    axis = np.array([1.0, 0.0, 0.0])  # a quadruped's back: along its body; dorsal up, forward +x
+    reference = (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+    top, left, right, under = [0, 0, 0.05], [0, 0.05, 0], [0, -0.05, 0], [0, 0, -0.05]
+    angles = axial_angle(np.array([top, left, right, under], dtype=float), axis, reference)
+    np.testing.assert_allclose(angles, [0.0, 0.5, 0.5, 1.0], atol=1e-9)  # the sides share 0.5: mirror points agree
+    # a leg runs along the dorsal direction: the angle is measured from the forward one instead
+    leg = axial_angle(np.array([[0.05, 0, 0], [-0.05, 0, 0]]), np.array([0.0, 0.0, 1.0]), reference)
+    np.testing.assert_allclose(leg, [0.0, 1.0], atol=1e-9)
+
+
+def test_with_the_angle_code_the_top_and_the_side_of_a_part_differ_and_without_it_they_do_not():
+    back = part_id("back")
+    frames = {(1, back): (np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.1, 0.05)}  # no head or belly: world reference
+    points = np.array([[0.02, 0.0, 0.04], [0.02, 0.04, 0.0]])  # the same along and radial, top and side
+    ids, parts = np.array([1, 1]), np.array([back, back])
+
+    def codes(weight):
+        cfg = dataclasses.replace(SyntheticBackboneConfig.without_flaws(), angle_weight=weight)
+        return clean_codes(points, ids, parts, {1: np.full(3, 0.5)}, frames, FixedCodes(cfg), cfg)
+
+    without, with_angle = codes(0.0), codes(0.5)
+    np.testing.assert_allclose(without[0], without[1], atol=1e-6)
+    assert np.linalg.norm(with_angle[0] - with_angle[1]) > 0.05

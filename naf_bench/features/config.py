@@ -20,6 +20,10 @@ class SyntheticBackboneConfig:
     """Weight of the part-role code (one code per role; the flaws below perturb it)."""
     position_weight: float = 0.8
     """Weight of the code of the pixel's position within its part (normalised part-frame coordinates)."""
+    angle_weight: float = 0.5
+    """Weight of the code of the pixel's angle about its part's axis, from the object's dorsal side (unsigned, so
+    mirror parts share it; 0: none, the in-part position code then sees only along and across the axis, as before
+    2026-12-24). 0.5 leaves the calibration within DINOv2's (docs/features.md: PCK@0.1 53.0 against 53.7 without)."""
     object_weight: float = 0.3
     """Weight of the object-appearance code (from the object's mean colour)."""
     code_seed: int = 20240

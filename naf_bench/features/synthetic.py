@@ -36,6 +36,11 @@ turns them all off; docs/features.md gives the calibration):
    object's centroid so the two ends of a handle differ, and the radial
    distance from that axis, both normalised by the part's extent; mirror
    points of two mirror parts get the same position code)
+   ``+ angle_weight * angle code`` (random Fourier features of the point's
+   angle about the part's axis, measured from the object's dorsal direction,
+   back - belly, or its forward one, head - back, where the axis runs along the
+   dorsal one; unsigned, so mirror points of mirror parts share it: the top and
+   the side of a back differ)
    ``+ position_weight * sqrt(1 - c) * tanh(lateral / 2 cm) * side code`` for
    mirror-paired parts (arms, legs, ears, horns) of objects with a head, a back
    and a belly (*the weak geometric side cue*: ``lateral`` is the signed distance
@@ -91,6 +96,8 @@ from naf_bench.sensing.cameras import RGBDView
 
 POSITION_FREQUENCIES = 16
 """Random Fourier features of the in-part position (before projection to C channels)."""
+ANGLE_FREQUENCIES = 8
+"""Random Fourier features of the angle about a part's axis (before projection to C channels)."""
 VIEWPOINT_FREQUENCIES = 8
 """Random Fourier features of the viewing direction (before projection to C channels)."""
 DRIFT_FREQUENCIES = 64
@@ -221,6 +228,15 @@ class FixedCodes:
         phi = np.cos(np.pi * uv @ self.position_freqs.T + self.position_phase) * np.sqrt(2.0 / POSITION_FREQUENCIES)
         return phi @ self.position_proj
 
+    def angle_code(self, angle: np.ndarray) -> np.ndarray:
+        """(N, C) code of angles about a part's axis (N,), normalised to [0, 1] (0: the dorsal side, 1: opposite).
+        Drawn by name, not from the generator of the other codes, so those stay what they were."""
+        freqs = self._named("angle:freqs", (ANGLE_FREQUENCIES,))
+        phase = 2 * np.pi * (self._named("angle:phase", (ANGLE_FREQUENCIES,)) % 1.0)
+        proj = self._named("angle:proj", (ANGLE_FREQUENCIES, self.dim)) / np.sqrt(self.dim)
+        phi = np.cos(np.pi * angle[:, None] * freqs[None] + phase[None]) * np.sqrt(2.0 / ANGLE_FREQUENCIES)
+        return phi @ proj
+
 
 def _weighted_percentile(values: np.ndarray, weights: np.ndarray | None, q: float) -> float:
     """The ``q``-th percentile (0-100) of ``values`` (N,) under non-negative ``weights`` (N,): the first value whose
@@ -308,6 +324,40 @@ def side_axes(frames: dict) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+def reference_axes(frames: dict) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Dorsal and forward directions (unit, world frame) of each object with a head, a back and a belly: back - belly
+    and head - back of the parts' centroids (a quadruped's up and forward; the sitting monkey's backward and up)."""
+    head, back, belly = PART_IDS["head"], PART_IDS["back"], PART_IDS["belly"]
+    out = {}
+    for obj in {o for o, _ in frames}:
+        if all((obj, p) in frames for p in (head, back, belly)):
+            c_head, c_back, c_belly = (frames[(obj, p)][0] for p in (head, back, belly))
+            dorsal, forward = c_back - c_belly, c_head - c_back
+            if np.linalg.norm(dorsal) > 1e-9 and np.linalg.norm(forward) > 1e-9:
+                out[obj] = (_unit(dorsal), _unit(forward))
+    return out
+
+
+WORLD_REFERENCE = (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+"""Dorsal and forward directions of objects without a head, a back and a belly (tools, distractors): world z and x."""
+
+
+def axial_angle(rel: np.ndarray, axis: np.ndarray, reference: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """Angles (N,) in [0, 1] (a half turn is 1) of offsets ``rel`` (N, 3) from a part's centre about its unit
+    ``axis``, from the object's dorsal direction projected across the axis (its forward one where the axis runs
+    nearly along the dorsal one, as a quadruped's legs do). Unsigned, so mirror points of mirror parts agree."""
+    dorsal, forward = reference
+    ref = dorsal - (dorsal @ axis) * axis
+    if np.linalg.norm(ref) < 0.3:
+        ref = forward - (forward @ axis) * axis
+    if np.linalg.norm(ref) < 1e-6:
+        return np.zeros(len(rel))
+    ref = ref / np.linalg.norm(ref)
+    across = rel - np.outer(rel @ axis, axis)
+    cosine = (across @ ref) / np.linalg.norm(across, axis=1).clip(1e-9)
+    return np.arccos(np.clip(cosine, -1.0, 1.0)) / np.pi
+
+
 def clean_codes(points: np.ndarray, object_ids: np.ndarray, part_ids: np.ndarray, object_rgb: dict[int, np.ndarray],
                 frames: dict, codes: FixedCodes, cfg: SyntheticBackboneConfig,
                 camera_position: np.ndarray | None = None) -> np.ndarray:
@@ -323,6 +373,7 @@ def clean_codes(points: np.ndarray, object_ids: np.ndarray, part_ids: np.ndarray
     out[object_ids == TABLE_OBJECT_ID] = codes.table
     elongation = object_elongations(frames)
     sides = side_axes(frames)
+    references = reference_axes(frames) if cfg.angle_weight > 0.0 else {}
     # weak, geometric side cue of mirror-paired parts: what symmetric-part confusion leaves of it
     side_weight = cfg.position_weight * np.sqrt(max(1.0 - cfg.symmetric_confusion, 0.0))
     done = object_ids < 1
@@ -336,6 +387,9 @@ def clean_codes(points: np.ndarray, object_ids: np.ndarray, part_ids: np.ndarray
         radial = np.clip(np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1) / radial_ext, 0.0, 1.5)
         rgb = object_rgb.get(obj, np.full(3, 0.5))
         code = cfg.part_weight * codes.role_code(part, rgb, elongation.get(obj)) + cfg.position_weight * codes.position_code(along, radial)
+        if cfg.angle_weight > 0.0:
+            angle = axial_angle(rel, axis, references.get(obj, WORLD_REFERENCE))
+            code = code + cfg.angle_weight * codes.angle_code(angle)
         code = code + cfg.object_weight * (rgb - 0.5) @ codes.colour_proj
         if side_weight > 0.0 and obj in sides and PART_NAMES[part] in SIDED_PARTS:
             midline, left = sides[obj]
