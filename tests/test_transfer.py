@@ -230,3 +230,28 @@ def test_the_start_posture_puts_the_fingers_where_its_name_says(hand, posture):
         np.testing.assert_allclose(fraction.numpy(), flat.expand_as(fraction).numpy(), atol=1e-5)
     with pytest.raises(NafBenchError, match="optim.init_joints must be one of flat, mid_range"):
         OptimConfig(init_joints="curled")
+
+
+def _documented_settings():
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "transfer.md").read_text()
+    for line in doc.splitlines():
+        if line.startswith("| `optim."):
+            names_cell, value_cell = line.split("|")[1:3]
+            yield (re.findall(r"`(?:optim\.)?(\w+)`", names_cell), re.findall(r"-?\d+(?:\.\d+)?", value_cell),
+                   re.findall(r"`(\w+)`", value_cell))
+
+
+@pytest.mark.parametrize("names, numbers, words", list(_documented_settings()),
+                         ids=[",".join(n) for n, _, _ in _documented_settings()])
+def test_the_search_settings_table_in_docs_states_the_defaults(names, numbers, words):
+    cfg = OptimConfig()
+    for name in names:
+        default = getattr(cfg, name)
+        if isinstance(default, str):
+            assert default in words, f"docs/transfer.md gives {words} for {name}, the default is {default!r}"
+        else:
+            assert any(math.isclose(float(n), default) for n in numbers), \
+                f"docs/transfer.md gives {numbers} for {name}, the default is {default}"
