@@ -56,18 +56,21 @@ def test_without_steps_the_field_minimum_stays_at_the_truth(dff_context):
 
 
 
-def _record(row, method, success, fm_success, gap):
+def _record(row, method, success, fm_success, gap, off_m=0.01, off_deg=10.0, to_part_m=0.03):
     return {"row": row, "method": method, "outcome": "success" if success else "dropped", "success": success,
-            "field_minimum": {"success": fm_success, "energy_gap": gap}}
+            "query_to_target_part_m": to_part_m,
+            "field_minimum": {"success": fm_success, "energy_gap": gap, "executed_from_truth_m": off_m,
+                              "executed_from_truth_deg": off_deg}}
 
 
 def test_the_tables_split_each_failure_into_the_searchs_and_the_fields():
     from naf_bench.eval.tables import decomposition_lines
 
     row = "scene/monkey_back->monkey_in_context"
-    records = [_record(row, "dff", True, True, 0.0), _record(row, "dff", False, True, 0.05),
-               _record(row, "dff", False, False, 0.01), _record(row, "dff", False, True, -0.1)]
+    records = [_record(row, "dff", True, True, 0.0), _record(row, "dff", False, True, 0.05, 0.03, 30.0),
+               _record(row, "dff", False, False, 0.01, 0.02, 20.0, 0.5), _record(row, "dff", False, True, -0.1, 0.04, 40.0)]
     lines = decomposition_lines(records)
-    # 4 trials, 1 lift, field minimum lifts 3; failures: 2 the search's, 1 the field's; 3 within 2% or below
-    assert lines[-1].endswith("| 4 | 1 | 3 | 2 | 1 | 3 |") and row in lines[-1]
+    # 4 trials, 1 lift, field minimum lifts 3; failures: 2 the search's, 1 the field's; 3 within 2% or below;
+    # median palm error 2.5 cm and 25 deg; one hand ran off (its query points 50 cm from the target part)
+    assert lines[-1].endswith("| 4 | 1 | 3 | 2 | 1 | 3 | 2.5 cm, 25 deg | 1 |") and row in lines[-1]
     assert decomposition_lines([{k: v for k, v in r.items() if k != "field_minimum"} for r in records]) == []

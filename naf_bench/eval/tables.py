@@ -117,6 +117,10 @@ def markdown_table(experiments: Experiments, table: str, groups, records: list[d
     return "\n".join(lines) + "\n"
 
 
+FAR_FROM_TARGET_M = 0.10
+"""An executed hand whose query points lie farther than this from the target part, on average, ran off (m)."""
+
+
 def decomposition_lines(records: list[dict]) -> list[str]:
     """The failure decomposition of the records that carry the field-minimum diagnostic (``optim.field_minimum``;
     none: no lines): per (row, method), how often the method and the descent from the truth lift, and each failure
@@ -130,16 +134,21 @@ def decomposition_lines(records: list[dict]) -> list[str]:
     lines = ["", "Where the failures come from (the same optimisation restarted from the true grasp, lift-tested; "
              "docs/transfer.md):", "",
              "| row | method | trials | method lifts | field minimum lifts | failures: search's | field's | "
-             "executed energy within 2% of the minimum or below |",
-             "|---|---|---|---|---|---|---|---|"]
+             "executed energy within 2% of the minimum or below | executed palm from the truth, median | "
+             "hands over 10 cm from the target part |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     order = {m: k for k, m in enumerate(METHOD_ORDER)}
     for (row, method), cell in sorted(cells.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], len(order)), kv[0][1])):
         fm = [r["field_minimum"] for r in cell]
         search = sum(not r["success"] and f["success"] for r, f in zip(cell, fm))
         field = sum(not r["success"] and not f["success"] for r, f in zip(cell, fm))
         close = sum(f.get("energy_gap") is not None and f["energy_gap"] <= 0.02 for f in fm)
+        off_m = [f["executed_from_truth_m"] for f in fm if f.get("executed_from_truth_m") is not None]
+        off_deg = [f["executed_from_truth_deg"] for f in fm if f.get("executed_from_truth_deg") is not None]
+        palm = f"{100 * float(np.median(off_m)):.1f} cm, {float(np.median(off_deg)):.0f} deg" if off_m and off_deg else "-"
+        far = sum((r.get("query_to_target_part_m") or 0.0) > FAR_FROM_TARGET_M for r in cell)
         lines.append(f"| {row} | {METHOD_LABEL.get(method, method)} | {len(cell)} | {sum(r['success'] for r in cell)} | "
-                     f"{sum(f['success'] for f in fm)} | {search} | {field} | {close} |")
+                     f"{sum(f['success'] for f in fm)} | {search} | {field} | {close} | {palm} | {far} |")
     return lines
 
 
