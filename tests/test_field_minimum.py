@@ -74,3 +74,27 @@ def test_the_tables_split_each_failure_into_the_searchs_and_the_fields():
     # median palm error 2.5 cm and 25 deg; one hand ran off (its query points 50 cm from the target part)
     assert lines[-1].endswith("| 4 | 1 | 3 | 2 | 1 | 3 | 2.5 cm, 25 deg | 1 |") and row in lines[-1]
     assert decomposition_lines([{k: v for k, v in r.items() if k != "field_minimum"} for r in records]) == []
+
+
+def test_the_oracle_grasp_is_cached_in_a_fresh_cache_folder_and_read_back(dff_context, tmp_path, monkeypatch):
+    """A cache folder without ground_truth/ yet (a new machine) gets one; the second call reads the file, running
+    nothing. The oracle's own work is stubbed: what is tested is the cache."""
+    import dataclasses
+
+    from naf_bench.eval import field_minimum as fm
+    from naf_bench.eval import stages
+    from naf_bench.methods import METHODS
+
+    cfg = dataclasses.replace(dff_context.cfg, fields=dataclasses.replace(dff_context.cfg.fields, cache_dir=str(tmp_path)))
+    ctx = dataclasses.replace(dff_context, cfg=cfg)
+    chosen = type("R", (), {"position": np.array([0.1, 0.2, 0.3]), "rotation": np.eye(3), "joints": np.zeros(22)})()
+    calls = []
+    monkeypatch.setattr(fm, "software_versions", lambda: {"git_commit": "abc", "git_dirty": False})
+    monkeypatch.setattr(type(METHODS.get("oracle")), "transfer", lambda self, *a, **k: calls.append(1) or "result")
+    monkeypatch.setattr(stages, "ground_truth", lambda sensed, ctx: None)
+    monkeypatch.setattr(stages, "choose_reachable", lambda *a, **k: (chosen, [{"outcome": "success"}]))
+    sensed = type("S", (), {"request": stages.SceneRequest("primitives", 3)})()
+    first = fm._oracle_grasp(sensed, ctx, None)
+    assert list((tmp_path / "ground_truth").glob("*.json")) and first.lifted and first.source == "oracle"
+    again = fm._oracle_grasp(sensed, ctx, None)
+    assert len(calls) == 1 and np.allclose(again.position, [0.1, 0.2, 0.3]) and again.lifted

@@ -90,6 +90,7 @@ def _oracle_grasp(sensed: stages.SensedScene, ctx: stages.RowContext, lift_test)
     lifted = any(c.get("outcome") == "success" for c in checked)
     truth = TruthGrasp(np.asarray(chosen.position), np.asarray(chosen.rotation), np.asarray(chosen.joints), "oracle", lifted)
     if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)  # the first ground truth of a cache folder makes its folder
         atomic_write_json(path, {"position": truth.position, "rotation": truth.rotation, "joints": truth.joints,
                                  "lifted": lifted, "task": ctx.row.test, "seed": seed, "demo": ctx.demo.name})
     return truth
