@@ -21,13 +21,14 @@ def test_the_paper_file_runs_both_monkey_demos_on_the_monkey_alone_for_the_three
     assert [r.name for r in spec.rows()] == ["sanity/monkey_back->monkey", "sanity/monkey_right_arm->monkey"]
 
 
-def test_sanity_config_turns_every_flaw_and_all_noise_off_and_keeps_the_rest():
+def test_sanity_config_turns_every_flaw_and_all_noise_off_keeps_the_rest_and_adds_the_field_minimum():
     cfg = BenchConfig()
     cfg = dataclasses.replace(cfg, features=dataclasses.replace(
         cfg.features, synthetic=dataclasses.replace(cfg.features.synthetic, dim=32)))
     synthetic = sanity_config(cfg).features.synthetic
     assert {k: getattr(synthetic, k) for k in FLAWS_OFF} == FLAWS_OFF
     assert synthetic.dim == 32 and synthetic.position_weight == cfg.features.synthetic.position_weight
+    assert sanity_config(cfg).optim.field_minimum  # every failure says whether the field or the search failed
     with pytest.raises(NafBenchError, match="allowed: synthetic"):
         sanity_config(dataclasses.replace(cfg, features=dataclasses.replace(cfg.features, backbone="dinov2")))
 

@@ -28,12 +28,13 @@ FOLDER = "sanity"
 
 
 def sanity_config(cfg: BenchConfig) -> BenchConfig:
-    """``cfg`` with every flaw and all noise of the synthetic backbone off."""
+    """``cfg`` with every flaw and all noise of the synthetic backbone off, and the field-minimum diagnostic on (a
+    failure here must say whether the field or the search failed)."""
     if cfg.features.backbone != "synthetic":
         raise NafBenchError(f"the sanity experiment turns off the synthetic backbone's flaws; backbone "
                             f"{cfg.features.backbone!r} has none to turn off (allowed: synthetic)")
     features = dataclasses.replace(cfg.features, synthetic=cfg.features.synthetic.flawless())
-    return dataclasses.replace(cfg, features=features)
+    return dataclasses.replace(cfg, features=features, optim=dataclasses.replace(cfg.optim, field_minimum=True))
 
 
 def sanity_spec(experiments: Experiments) -> Sanity:
@@ -63,8 +64,8 @@ def run_sanity(experiments: Experiments, cfg: BenchConfig, out: Path, options, m
 
 
 def sanity_markdown(records: list[dict], spec: Sanity) -> str:
-    """The sanity table: successes of each method on each demo, the outcomes of the failures and, when the records
-    carry it, how often the field's own minimum lifted (:mod:`naf_bench.eval.field_minimum`)."""
+    """The sanity table: successes of each method on each demo, the outcomes of the failures and how often the
+    field's own minimum lifted (:mod:`naf_bench.eval.field_minimum`; a column only when the records carry it)."""
     from naf_bench.eval.tables import provenance
 
     rows = spec.rows()
