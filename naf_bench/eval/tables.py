@@ -182,9 +182,10 @@ def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
     """Every table's trials per method: successes (Wilson 95%), grasps that lifted the target on any part, outcomes."""
     from naf_bench.lift.protocol import OUTCOMES
 
-    failures = [o for o in OUTCOMES if o != "success"]
     rows = {row.name: row for row in experiments.rows}
     mine = [r for r in records if "outcome" in r and r.get("row") in rows]
+    seen = {r["outcome"] for r in mine}
+    failures = [o for o in OUTCOMES if o != "success" and (o not in LATER_OUTCOMES or o in seen)]
     lines = ["# Summary: every trial of the three tables, by method", "",
              "success = lifted and on the demo's part; *lifted* = the target rose, was held and left the table, on any part.",
              "Paper = the paper's real-robot successes over the same rows. The oracle is each row's ceiling from ground truth.", "",
@@ -208,6 +209,11 @@ def summary_markdown(experiments: Experiments, records: list[dict]) -> str:
     lines += ["", PRODUCED_BY + ":", ""]
     lines += [f"- {p}" for p in provenance(mine)] if mine else ["- no records yet"]
     return "\n".join(lines) + "\n"
+
+
+LATER_OUTCOMES = ("launched",)
+"""Outcomes newer than the second edition's records (which counted a flung target as dropped): the summary shows
+their column only when a record has one, so the tables of older records read as they were written."""
 
 
 OUTCOME_COLOURS = {"success": "#2e9e57", "slipped": "#9fd39b", "dropped": "#f2b134", "knocked_over": "#8c564b", "missed": "#c9c9c9",
