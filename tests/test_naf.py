@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from naf_bench.errors import NafBenchError
+from naf_bench.features.config import SyntheticBackboneConfig
 from naf_bench.features.pointscenes import toy_scene
 from naf_bench.fields.base import Pretrained
 from naf_bench.fields.config import DFFSharpConfig, FieldsConfig, IDWConfig, NAFConfig, NAFIDWResidualConfig
@@ -374,7 +375,10 @@ def test_residual_training_lowers_its_loss_and_keeps_correspondences():
 
 def test_dff_sharp_learns_a_power_and_is_cached(tmp_path):
     rng = np.random.default_rng(11)
-    scenes = [toy_scene(rng, distractor=True).features for _ in range(3)]
+    # toys whose codes have no angle term: on them the best power is clearly not Eq. 2's 1 (with the angle code
+    # these toys' features already tell their points apart and the learned power stays near 1)
+    codes = SyntheticBackboneConfig(dim=32, quality=0.7, angle_weight=0.0)
+    scenes = [toy_scene(rng, distractor=True, cfg=codes).features for _ in range(3)]
     cfg = FieldsConfig(dff_sharp=DFFSharpConfig(iterations=30), cache_dir=str(tmp_path))
     kind = FIELDS.get("dff_sharp")
     first = kind.load_or_pretrain(scenes[:2], cfg, seed=0)
