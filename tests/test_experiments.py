@@ -1,6 +1,8 @@
 import pytest
 
+from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
+from naf_bench.eval.demos import demo_synthesis_config
 from naf_bench.eval.experiments import Ablation, DemoSpec, Row, SceneRef, load_experiments, parse_experiments
 from naf_bench.eval.records import read_record, record_path, slug, write_record
 
@@ -56,6 +58,19 @@ def test_the_experiments_file_is_read_into_its_dataclasses():
     assert exp.rows == (Row("r", "scene", (SceneRef("monkey", 1),), "d", "t", (0,), {"naf": 1}),)
     assert exp.ablation == Ablation("d", "t", (0,), (SceneRef("monkey", 1),), (1,))
     assert exp.demos == (DemoSpec("d", "monkey", 2, ("back",), None),)
+
+
+def test_a_demo_states_its_own_synthesis_settings_and_unknown_ones_are_refused():
+    data = _minimal()
+    data["demo"] = [{"name": "d", "task": "monkey", "seed": 2, "target_parts": ["back"],
+                     "synthesis": {"max_palm_tilt_deg": 30, "rounds": 3}}]
+    spec = parse_experiments(data, "exp.toml").demos[0]
+    syn = demo_synthesis_config(spec, BenchConfig())
+    assert syn.max_palm_tilt_deg == 30.0 and syn.rounds == 3 and isinstance(syn.rounds, int)
+    assert syn.steps == BenchConfig().synthesis.steps  # the rest keeps the defaults
+    data["demo"][0]["synthesis"] = {"max_tilt": 30}
+    with pytest.raises(NafBenchError, match="demo 'd'.*synthesis.*unknown setting 'max_tilt'; allowed: .*max_palm_tilt_deg"):
+        parse_experiments(data, "exp.toml")
 
 
 def test_records_round_trip(tmp_path):

@@ -53,14 +53,18 @@ def test_without_steps_the_field_minimum_stays_at_the_truth(dff_context):
     truth = truth_grasp(sensed, ctx, LiftTest(sensed.scene, sensed.scene.target, ctx.demo.target_parts, cfg))
     assert fm["steps_run"] == 0 and fm["moved_m"] < 1e-5 and fm["turned_deg"] < 0.05
     assert fm["executed_from_truth_m"] == pytest.approx(float(np.linalg.norm(executed.position - truth.position)))
+    # the whole target object includes the target part, so the hand is no farther from it than from the part
+    to_part = stages.target_part_distance(ctx.hand, ctx.demo.target_parts, featured, executed)
+    assert 0 < fm["executed_to_target_object_m"] <= to_part
 
 
 
-def _record(row, method, success, fm_success, gap, off_m=0.01, off_deg=10.0, to_part_m=0.03):
+def _record(row, method, success, fm_success, gap, off_m=0.01, off_deg=10.0, to_part_m=0.03, to_object_m=0.02):
+    fm = {"success": fm_success, "energy_gap": gap, "executed_from_truth_m": off_m, "executed_from_truth_deg": off_deg}
+    if to_object_m is not None:
+        fm["executed_to_target_object_m"] = to_object_m
     return {"row": row, "method": method, "outcome": "success" if success else "dropped", "success": success,
-            "query_to_target_part_m": to_part_m,
-            "field_minimum": {"success": fm_success, "energy_gap": gap, "executed_from_truth_m": off_m,
-                              "executed_from_truth_deg": off_deg}}
+            "query_to_target_part_m": to_part_m, "field_minimum": fm}
 
 
 def test_the_tables_split_each_failure_into_the_searchs_and_the_fields():
@@ -68,11 +72,15 @@ def test_the_tables_split_each_failure_into_the_searchs_and_the_fields():
 
     row = "scene/monkey_back->monkey_in_context"
     records = [_record(row, "dff", True, True, 0.0), _record(row, "dff", False, True, 0.05, 0.03, 30.0),
-               _record(row, "dff", False, False, 0.01, 0.02, 20.0, 0.5), _record(row, "dff", False, True, -0.1, 0.04, 40.0)]
+               _record(row, "dff", False, False, 0.01, 0.02, 20.0, 0.5, 0.45),
+               _record(row, "dff", False, True, -0.1, 0.04, 40.0, 0.12, 0.04)]
     lines = decomposition_lines(records)
     # 4 trials, 1 lift, field minimum lifts 3; failures: 2 the search's, 1 the field's; 3 within 2% or below;
-    # median palm error 2.5 cm and 25 deg; one hand ran off (its query points 50 cm from the target part)
-    assert lines[-1].endswith("| 4 | 1 | 3 | 2 | 1 | 3 | 2.5 cm, 25 deg | 1 |") and row in lines[-1]
+    # median palm error 2.5 cm and 25 deg; two hands over 10 cm from the target part (50 and 12 cm), one of them
+    # also from the target object (45 cm; the other lies 4 cm from another part of it)
+    assert lines[-1].endswith("| 4 | 1 | 3 | 2 | 1 | 3 | 2.5 cm, 25 deg | 2 | 1 |") and row in lines[-1]
+    older = records[:3] + [_record(row, "dff", False, True, -0.1, 0.04, 40.0, 0.12, None)]
+    assert decomposition_lines(older)[-1].endswith("| 2 | 1 of 3 |")  # a record without the object distance
     assert decomposition_lines([{k: v for k, v in r.items() if k != "field_minimum"} for r in records]) == []
 
 

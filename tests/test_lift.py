@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from naf_bench.config import BenchConfig
-from naf_bench.eval.demos import load_demo
+from naf_bench.eval.demos import demo_synthesis_config, load_demo, replay_demo
+from naf_bench.eval.experiments import load_experiments
 from naf_bench.lift.controller import CLOSE_DIRECTION
 from naf_bench.lift.protocol import OUTCOMES, Grasp, LiftTest
 from naf_bench.scene.tasks import scene_for
@@ -113,6 +114,29 @@ def test_a_grasp_that_sweeps_into_the_object_is_knocked_over(lift):
     assert m["penetration_m"] < lift.lift_cfg.penetration_limit_m  # the palm started clear: not penetration
 
 
+def test_a_grasp_that_flings_the_toy_off_the_table_is_launched():
+    # NAF's executed grasp of the sanity experiment, monkey_right_arm onto the monkey alone, seed 6 (its record in
+    # results/sanity/records/): the closing hand pinches the arm and the lift flings the toy 66 cm up and off the table
+    position = np.array([-0.1398012638092041, 0.0194708313792944, 0.09698949009180069])
+    rotation = np.array([[0.6727222384606321, -0.6047435228943477, 0.4262980898360339],
+                         [0.27712509983661376, -0.3282795212564782, -0.90301397274027],
+                         [0.686036783941695, 0.7256154818090312, -0.05325132522280052]])
+    joints = np.array([0.27897343039512634, 0.9807373881340027, 0.7775247097015381, 0.880648136138916,
+                       0.25289252400398254, 0.7049194574356079, 0.4904692471027374, 0.3892279863357544,
+                       -0.01495206356048584, 1.1128567457199097, 0.7782911062240601, 0.44705143570899963,
+                       0.6445903778076172, -0.11100572347640991, 1.229910969734192, 0.9894155263900757,
+                       0.7641848921775818, 0.06631660461425781, 0.2197549045085907, 0.12901248037815094,
+                       0.09329867362976074, -0.3080352544784546])
+    test = LiftTest(scene_for("monkey", 6), "monkey", ["right_arm"], BenchConfig())
+    result = test.run(Grasp(position, rotation, joints))
+    lc = test.lift_cfg
+    assert result.outcome == "launched", result.reason
+    m = result.measures
+    assert m["peak_height_gain_m"] > lc.lift_height_m + lc.launch_margin_m  # flung above the hand
+    assert m["height_gain_m"] < -lc.launch_margin_m  # and off the table
+    assert not result.success and not m["knocked_before_close"]
+
+
 def test_grip_bound_keeps_every_finger_servo_near_its_joint(lift, demo):
     d = lift.world.data
     assert lift.pose_kinematically(demo.grasp)
@@ -184,14 +208,28 @@ def test_lift_cli_prints_the_record_and_writes_mcap(tmp_path, capsys):
 
 
 def _demo_names():
-    from naf_bench.eval.experiments import load_experiments
-
     return [d.name for d in load_experiments().demos]
 
 
 @pytest.mark.parametrize("name", _demo_names())
 def test_every_committed_demo_lifts_in_its_own_scene(name):
-    from naf_bench.eval.demos import replay_demo
 
     result = replay_demo(name, BenchConfig())
     assert result.outcome == "success", result.reason
+
+
+@pytest.mark.parametrize("name", sorted({row.demo for row in load_experiments().rows}))
+def test_every_table_demo_meets_its_palm_tilt_limit_and_the_robustness_bar(name):
+    # the palm normal is the palm's -y axis; its angle from straight down is arccos(R[2, 1]) (R's columns: palm axes
+    # in the world); the limit is the demo's own (experiments/paper.toml) and the record says it was made under it
+    demo = load_demo(name)
+    spec = load_experiments().demo(name)
+    limit = demo_synthesis_config(spec, BenchConfig()).max_palm_tilt_deg
+    tilt = np.degrees(np.arccos(np.clip(demo.grasp.rotation[2, 1], -1.0, 1.0)))
+    assert tilt <= limit + 0.5, f"palm {tilt:.1f} deg from straight down, limit {limit}"
+    # a top grasp (the paper's), or a demo whose [[demo]] entry states the limit it was made under (the exception)
+    assert tilt <= 30.5 or "max_palm_tilt_deg" in spec.synthesis, f"palm {tilt:.1f} deg from straight down, no limit stated"
+    by_kind = demo.data["robustness"]["by_kind"]  # palm moved 1 cm, palm turned 5 deg: each must keep 80% of lifts
+    assert set(by_kind) == {"position", "rotation"}
+    assert all(k["successes"] >= 0.8 * k["trials"] and k["trials"] >= 20 for k in by_kind.values()), by_kind
+    assert demo.data["synthesis"].get("settings", {}).get("max_palm_tilt_deg", 180.0) == limit

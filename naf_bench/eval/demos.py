@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
@@ -166,12 +167,19 @@ def _synthesised_candidates(hand, surface, syn_cfg: SynthesisConfig, generator: 
                              "palm_tilt_deg": tilt})
 
 
+def demo_synthesis_config(spec: DemoSpec, cfg: BenchConfig) -> SynthesisConfig:
+    """The synthesis settings of one demo: ``cfg.synthesis`` with the demo's own ``synthesis`` entries
+    (experiments/paper.toml) in place of the defaults."""
+    hints = typing.get_type_hints(SynthesisConfig)
+    return dataclasses.replace(cfg.synthesis, **{k: hints[k](v) for k, v in spec.synthesis.items()})
+
+
 def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None] = print) -> tuple[dict | None, LiftTest]:
     """Search for grasps on the demo's part that pass the lift test and keep the most robust (see
     :func:`select_most_robust`); the stored record, or None."""
     from naf_bench.hand.model import hand_model_for
 
-    syn_cfg = cfg.synthesis
+    syn_cfg = demo_synthesis_config(spec, cfg)
     scene = scene_for(spec.task, spec.seed, cfg.world)
     target = _target_name(spec, scene)
     lift = LiftTest(scene, target, spec.target_parts, cfg)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
@@ -9,6 +10,7 @@ from pathlib import Path
 
 from naf_bench.coerce import Source, coerce, read_section
 from naf_bench.errors import NafBenchError
+from naf_bench.optim.config import SynthesisConfig
 from naf_bench.paths import EXPERIMENTS_FILE
 
 TABLES = ("scene", "object", "functional")
@@ -107,6 +109,9 @@ class DemoSpec:
     target_parts: tuple[str, ...]
     target: str | None = None
     """The object to grasp; None means the task scene's target."""
+    synthesis: dict[str, float] = dataclasses.field(default_factory=dict)
+    """This demo's synthesis settings that differ from ``synthesis.*`` (field name -> value), e.g. its palm-tilt
+    limit; ``--set synthesis.*`` still changes the rest."""
 
 
 @dataclass(frozen=True)
@@ -190,9 +195,14 @@ def parse_experiments(data: dict, source: str) -> Experiments:
     if max(ablation.scene_counts) > len(ablation.pretrain_pool):
         raise NafBenchError(f"{where}: scene_counts exceed the {len(ablation.pretrain_pool)} scenes of pretrain_pool")
     demos = tuple(_named_section(DemoSpec, raw, f"{source}: demo", i) for i, raw in enumerate(doc.demo))
+    settable = [f.name for f in dataclasses.fields(SynthesisConfig)]
     for d in demos:
         if not d.target_parts:
             raise _source(f"{source}: demo {d.name!r}").error("target_parts", "needs at least one part")
+        unknown = [k for k in d.synthesis if k not in settable]
+        if unknown:
+            raise _source(f"{source}: demo {d.name!r}").error(
+                "synthesis", f"unknown setting {', '.join(map(repr, unknown))}; allowed: {', '.join(settable)}")
     known = {d.name for d in demos}
     for r in rows:
         if demos and r.demo not in known:

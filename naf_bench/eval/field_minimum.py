@@ -111,8 +111,9 @@ def field_minimum(scene_field: stages.SceneField, sensed: stages.SensedScene, ct
                   executed) -> dict:
     """The diagnostic for one trial, as the record's ``field_minimum`` section: the descent from the truth
     (``start``, its ``energy`` and how far it moved), its lift ``outcome``, and how the executed grasp
-    (``executed``, an :class:`~naf_bench.optim.transfer.OptimResult`) compares: energy gap (executed / minimum - 1)
-    and palm distance and angle from the truth."""
+    (``executed``, an :class:`~naf_bench.optim.transfer.OptimResult`) compares: energy gap (executed / minimum - 1),
+    palm distance and angle from the truth, and the executed hand's query points' mean distance from the target object
+    (any part; m)."""
     from naf_bench.lift.protocol import Grasp, LiftTest
     from naf_bench.optim.transfer import transfer_grasp
 
@@ -134,6 +135,7 @@ def field_minimum(scene_field: stages.SceneField, sensed: stages.SensedScene, ct
         "turned_deg": rotation_angle_deg(result.rotation, truth.rotation),
         "executed_from_truth_m": float(np.linalg.norm(np.asarray(executed.position) - truth.position)),
         "executed_from_truth_deg": rotation_angle_deg(executed.rotation, truth.rotation),
+        "executed_to_target_object_m": stages.target_part_distance(ctx.hand, None, scene_field.featured, executed),
         "outcome": lifted.outcome, "success": bool(lifted.success),
         "steps_run": int(result.steps_run), "seconds": time.perf_counter() - t0,
     }

@@ -323,11 +323,12 @@ def choose_reachable(hand, opt, test, restart=None, screen_by_lift: bool = False
 
 def target_part_distance(hand: HandModel, target_parts, featured: FeaturedScene, opt: OptimResult) -> float | None:
     """Mean distance (m) from the hand's query points (pose of ``opt``) to the nearest test-cloud point on
-    ``target_parts`` of the scene's target object (the paper's ablation metric, Fig. 6); None if the cloud shows
-    no such point."""
+    ``target_parts`` of the scene's target object (the paper's ablation metric, Fig. 6; ``target_parts`` None: any
+    point of the target object); None if the cloud shows no such point."""
     scene, feats = featured.sensed.scene, featured.features
     target_id = scene.object_index(scene.target) if scene.target else None
-    wanted = np.isin(feats.part_ids, [PART_NAMES.index(p) for p in target_parts])
+    wanted = (np.ones(len(feats.part_ids), dtype=bool) if target_parts is None
+              else np.isin(feats.part_ids, [PART_NAMES.index(p) for p in target_parts]))
     if target_id is not None:
         wanted &= feats.object_ids == target_id
     if not wanted.any():

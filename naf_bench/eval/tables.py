@@ -118,7 +118,7 @@ def markdown_table(experiments: Experiments, table: str, groups, records: list[d
 
 
 FAR_FROM_TARGET_M = 0.10
-"""An executed hand whose query points lie farther than this from the target part, on average, ran off (m)."""
+"""An executed hand whose query points lie farther than this from the target part (or object), on average, ran off (m)."""
 
 
 def decomposition_lines(records: list[dict]) -> list[str]:
@@ -135,8 +135,8 @@ def decomposition_lines(records: list[dict]) -> list[str]:
              "docs/transfer.md):", "",
              "| row | method | trials | method lifts | field minimum lifts | failures: search's | field's | "
              "executed energy within 2% of the minimum or below | executed palm from the truth, median | "
-             "hands over 10 cm from the target part |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "hands over 10 cm from the target part | from the target object |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     order = {m: k for k, m in enumerate(METHOD_ORDER)}
     for (row, method), cell in sorted(cells.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], len(order)), kv[0][1])):
         fm = [r["field_minimum"] for r in cell]
@@ -147,8 +147,12 @@ def decomposition_lines(records: list[dict]) -> list[str]:
         off_deg = [f["executed_from_truth_deg"] for f in fm if f.get("executed_from_truth_deg") is not None]
         palm = f"{100 * float(np.median(off_m)):.1f} cm, {float(np.median(off_deg)):.0f} deg" if off_m and off_deg else "-"
         far = sum((r.get("query_to_target_part_m") or 0.0) > FAR_FROM_TARGET_M for r in cell)
+        to_object = [f["executed_to_target_object_m"] for f in fm if f.get("executed_to_target_object_m") is not None]
+        # older records lack the object distance: the count is over those that have it, and says so
+        far_object = (f"{sum(d > FAR_FROM_TARGET_M for d in to_object)}" + ("" if len(to_object) == len(cell) else f" of {len(to_object)}")
+                      if to_object else "-")
         lines.append(f"| {row} | {METHOD_LABEL.get(method, method)} | {len(cell)} | {sum(r['success'] for r in cell)} | "
-                     f"{sum(f['success'] for f in fm)} | {search} | {field} | {close} | {palm} | {far} |")
+                     f"{sum(f['success'] for f in fm)} | {search} | {field} | {close} | {palm} | {far} | {far_object} |")
     return lines
 
 
