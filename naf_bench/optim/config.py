@@ -236,9 +236,9 @@ class SynthesisConfig:
     max_palm_tilt_deg: float = 180.0
     """Largest angle of the palm normal from straight down (degrees), held by the ``tilt`` energy term and by skipping
     candidates beyond it; 180 lets any tilt through. The paper's grasps come from the top (its appendix turns the
-    toys about the vertical only "so that the dexterous hand can grasp it from the top"), but top grasps of the
-    monkey do not pass this lift test (30 with a start from above: no demo in 10 rounds, docs/transfer.md), so the
-    committed demos and the oracle keep the tilt the geometry needs."""
+    toys about the vertical only "so that the dexterous hand can grasp it from the top"): each demo states its own
+    limit in experiments/paper.toml (30 where a top grasp passes the lift test and the robustness bar, else the
+    smallest measured to pass; docs/transfer.md), and the oracle's grasps in the test scenes keep this default."""
     w_tilt: float = 1.0
     """Weight of the tilt term: radians of palm tilt beyond ``max_palm_tilt_deg``."""
     object_points: int = 3000
