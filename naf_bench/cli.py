@@ -244,7 +244,8 @@ def make_demos_cmd(
     set_: Optional[List[str]] = SetOption,
 ) -> None:
     """Synthesise the demo grasps by optimisation against the object geometry; of those that pass the lift test, keep
-    the most robust to palm perturbations (`--set synthesis.robust_*` tunes the comparison)."""
+    the most robust to palm perturbations (`--set synthesis.robust_*` tunes the comparison). A demo's own synthesis
+    settings in experiments/paper.toml (e.g. its palm-tilt limit) apply unless `--set` names the same field."""
     from naf_bench.eval.demos import DEMO_DIR, make_demos
     from naf_bench.eval.experiments import load_experiments
     from naf_bench.io import ensure_writable_dir
@@ -253,7 +254,10 @@ def make_demos_cmd(
     for name in only or []:  # validate before the slow work
         load_experiments().demo(name)
     folder = ensure_writable_dir(out if out is not None else DEMO_DIR)
-    found = make_demos(only, cfg, folder=folder, log=typer.echo)
+    # a synthesis setting given with --set wins over a demo's own one in experiments/paper.toml
+    keep = [item.split("=", 1)[0].strip().removeprefix("synthesis.") for item in set_ or []
+            if item.strip().startswith("synthesis.")]
+    found = make_demos(only, cfg, folder=folder, log=typer.echo, keep=keep)
     missing = [n for n, ok in found.items() if not ok]
     typer.echo(f"{len(found) - len(missing)} of {len(found)} demos passed the lift test" + (f"; failed: {', '.join(missing)}" if missing else ""))
     if missing:

@@ -1,7 +1,11 @@
+import dataclasses
+
 import pytest
 
+from naf_bench import cli
 from naf_bench.config import BenchConfig
 from naf_bench.errors import NafBenchError
+from naf_bench.eval import demos
 from naf_bench.eval.demos import demo_synthesis_config
 from naf_bench.eval.experiments import Ablation, DemoSpec, Row, SceneRef, load_experiments, parse_experiments
 from naf_bench.eval.records import read_record, record_path, slug, write_record
@@ -68,6 +72,10 @@ def test_a_demo_states_its_own_synthesis_settings_and_unknown_ones_are_refused()
     syn = demo_synthesis_config(spec, BenchConfig())
     assert syn.max_palm_tilt_deg == 30.0 and syn.rounds == 3 and isinstance(syn.rounds, int)
     assert syn.steps == BenchConfig().synthesis.steps  # the rest keeps the defaults
+    # a field set on the command line (make-demos --set synthesis.rounds=7) wins over the demo's own
+    cli = BenchConfig(synthesis=dataclasses.replace(BenchConfig().synthesis, rounds=7))
+    syn = demo_synthesis_config(spec, cli, keep=["rounds"])
+    assert syn.rounds == 7 and syn.max_palm_tilt_deg == 30.0
     data["demo"][0]["synthesis"] = {"max_tilt": 30}
     with pytest.raises(NafBenchError, match="demo 'd'.*synthesis.*unknown setting 'max_tilt'; allowed: .*max_palm_tilt_deg"):
         parse_experiments(data, "exp.toml")
@@ -102,3 +110,18 @@ def test_the_paper_file_holds_ten_generalisation_seeds_disjoint_from_every_use()
     used = {s for r in exp.rows for s in r.seeds} | set(exp.ablation.seeds)
     used |= {ref.seed for r in exp.rows for ref in r.pretrain} | {d.seed for d in exp.demos}
     assert not held_out & used
+
+
+def test_make_demos_passes_the_synthesis_fields_set_on_the_command_line_as_winning(tmp_path, monkeypatch):
+    # the synthesis itself is stubbed: what is tested is that --set synthesis.X reaches make_demos as a field to keep
+    seen = {}
+
+    def fake(names, cfg, folder, log, keep):
+        seen.update(names=names, tilt=cfg.synthesis.max_palm_tilt_deg, keep=list(keep))
+        return {n: True for n in names}
+
+    monkeypatch.setattr(demos, "make_demos", fake)
+    argv = ["make-demos", "--only", "monkey_back", "--out", str(tmp_path),
+            "--set", "synthesis.max_palm_tilt_deg=45", "--set", "optim.steps=3"]
+    assert cli.main(argv) == 0
+    assert seen == {"names": ["monkey_back"], "tilt": 45.0, "keep": ["max_palm_tilt_deg"]}

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from naf_bench.config import BenchConfig
-from naf_bench.eval.demos import demo_synthesis_config, load_demo, replay_demo
+from naf_bench.eval.demos import demo_synthesis_config, load_demo, palm_tilt_deg, replay_demo
 from naf_bench.eval.experiments import load_experiments
 from naf_bench.lift.controller import CLOSE_DIRECTION
 from naf_bench.lift.protocol import OUTCOMES, Grasp, LiftTest
@@ -213,19 +213,17 @@ def _demo_names():
 
 @pytest.mark.parametrize("name", _demo_names())
 def test_every_committed_demo_lifts_in_its_own_scene(name):
-
     result = replay_demo(name, BenchConfig())
     assert result.outcome == "success", result.reason
 
 
 @pytest.mark.parametrize("name", sorted({row.demo for row in load_experiments().rows}))
 def test_every_table_demo_meets_its_palm_tilt_limit_and_the_robustness_bar(name):
-    # the palm normal is the palm's -y axis; its angle from straight down is arccos(R[2, 1]) (R's columns: palm axes
-    # in the world); the limit is the demo's own (experiments/paper.toml) and the record says it was made under it
+    # the limit is the demo's own (experiments/paper.toml) and the record says it was made under it
     demo = load_demo(name)
     spec = load_experiments().demo(name)
     limit = demo_synthesis_config(spec, BenchConfig()).max_palm_tilt_deg
-    tilt = np.degrees(np.arccos(np.clip(demo.grasp.rotation[2, 1], -1.0, 1.0)))
+    tilt = palm_tilt_deg(demo.grasp.rotation)
     assert tilt <= limit + 0.5, f"palm {tilt:.1f} deg from straight down, limit {limit}"
     # a top grasp (the paper's), or a demo whose [[demo]] entry states the limit it was made under (the exception)
     assert tilt <= 30.5 or "max_palm_tilt_deg" in spec.synthesis, f"palm {tilt:.1f} deg from straight down, no limit stated"

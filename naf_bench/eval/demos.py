@@ -148,6 +148,12 @@ def select_most_robust(candidates: Iterable[Candidate], run: RunGrasp, syn_cfg: 
     return Selection(chosen, chosen_lift, chosen_runs, compared, tried)
 
 
+def palm_tilt_deg(rotation: np.ndarray) -> float:
+    """Angle of the palm normal (the palm's -y axis; ``rotation``'s columns are the palm axes in the world) from
+    straight down (degrees)."""
+    return float(np.degrees(np.arccos(np.clip(rotation[2, 1], -1.0, 1.0))))
+
+
 def _synthesised_candidates(hand, surface, syn_cfg: SynthesisConfig, generator: torch.Generator,
                             log: Callable[[str], None]) -> Iterator[Candidate]:
     """Rounds of optimised hands, the ``candidates_per_round`` lowest-energy ones of each, optimised only when needed."""
@@ -158,7 +164,7 @@ def _synthesised_candidates(hand, surface, syn_cfg: SynthesisConfig, generator: 
         optimised = synthesise_candidates(hand, surface, syn_cfg, generator)
         log(f"  round {round_index + 1}: optimised {len(optimised)} hands in {time.perf_counter() - t0:.1f} s")
         for k, cand in enumerate(optimised[: syn_cfg.candidates_per_round]):
-            tilt = float(np.degrees(np.arccos(np.clip(cand.rotation[2, 1], -1.0, 1.0))))
+            tilt = palm_tilt_deg(cand.rotation)
             if tilt > syn_cfg.max_palm_tilt_deg + 0.5:  # a top grasp only (half a degree for rounding)
                 log(f"    round {round_index + 1} candidate {k + 1}: palm tilted {tilt:.0f} deg > {syn_cfg.max_palm_tilt_deg:.0f}, skipped")
                 continue
@@ -167,19 +173,26 @@ def _synthesised_candidates(hand, surface, syn_cfg: SynthesisConfig, generator: 
                              "palm_tilt_deg": tilt})
 
 
-def demo_synthesis_config(spec: DemoSpec, cfg: BenchConfig) -> SynthesisConfig:
+def demo_synthesis_config(spec: DemoSpec, cfg: BenchConfig, keep: Iterable[str] = ()) -> SynthesisConfig:
     """The synthesis settings of one demo: ``cfg.synthesis`` with the demo's own ``synthesis`` entries
-    (experiments/paper.toml) in place of the defaults."""
+    (experiments/paper.toml) in place of the defaults, except the fields named in ``keep`` (those set on the
+    command line, which win)."""
     hints = typing.get_type_hints(SynthesisConfig)
-    return dataclasses.replace(cfg.synthesis, **{k: hints[k](v) for k, v in spec.synthesis.items()})
+    keep = set(keep)
+    return dataclasses.replace(cfg.synthesis, **{k: hints[k](v) for k, v in spec.synthesis.items() if k not in keep})
 
 
-def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None] = print) -> tuple[dict | None, LiftTest]:
+def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None] = print,
+                    keep: Iterable[str] = ()) -> tuple[dict | None, LiftTest]:
     """Search for grasps on the demo's part that pass the lift test and keep the most robust (see
-    :func:`select_most_robust`); the stored record, or None."""
+    :func:`select_most_robust`); the stored record, or None. ``keep``: as :func:`demo_synthesis_config`."""
     from naf_bench.hand.model import hand_model_for
 
-    syn_cfg = demo_synthesis_config(spec, cfg)
+    keep = set(keep)
+    syn_cfg = demo_synthesis_config(spec, cfg, keep)
+    own = {k: v for k, v in spec.synthesis.items() if k not in keep}
+    if own:
+        log(f"  its own synthesis settings (experiments/paper.toml): {', '.join(f'{k}={v:g}' for k, v in own.items())}")
     scene = scene_for(spec.task, spec.seed, cfg.world)
     target = _target_name(spec, scene)
     lift = LiftTest(scene, target, spec.target_parts, cfg)
@@ -214,8 +227,10 @@ def synthesise_demo(spec: DemoSpec, cfg: BenchConfig, log: Callable[[str], None]
     return record, lift
 
 
-def make_demos(names: list[str] | None, cfg: BenchConfig, folder: Path = DEMO_DIR, log: Callable[[str], None] = print) -> dict[str, bool]:
-    """Synthesise the named demos (default: all) and write ``<name>.json`` and ``<name>.png``; name -> found."""
+def make_demos(names: list[str] | None, cfg: BenchConfig, folder: Path = DEMO_DIR, log: Callable[[str], None] = print,
+               keep: Iterable[str] = ()) -> dict[str, bool]:
+    """Synthesise the named demos (default: all) and write ``<name>.json`` and ``<name>.png``; name -> found.
+    ``keep``: synthesis fields of ``cfg`` that win over each demo's own (see :func:`demo_synthesis_config`)."""
     from naf_bench.eval.pictures import demo_picture  # not at the top: eval.pictures imports this module
 
     experiments = load_experiments()
@@ -226,7 +241,7 @@ def make_demos(names: list[str] | None, cfg: BenchConfig, folder: Path = DEMO_DI
     found = {}
     for spec in specs:
         log(f"demo {spec.name}: task {spec.task} seed {spec.seed}, parts {', '.join(spec.target_parts)}")
-        record, lift = synthesise_demo(spec, cfg, log)
+        record, lift = synthesise_demo(spec, cfg, log, keep)
         found[spec.name] = record is not None
         if record is None:
             log(f"  {spec.name}: no candidate passed the lift test; nothing written")

@@ -111,7 +111,7 @@ class DemoSpec:
     """The object to grasp; None means the task scene's target."""
     synthesis: dict[str, float] = dataclasses.field(default_factory=dict)
     """This demo's synthesis settings that differ from ``synthesis.*`` (field name -> value), e.g. its palm-tilt
-    limit; ``--set synthesis.*`` still changes the rest."""
+    limit; ``make-demos --set synthesis.FIELD=...`` wins over the same field here."""
 
 
 @dataclass(frozen=True)
